@@ -20,10 +20,14 @@ class PoseIn(_In):
     yaw: float = Field(0.0, description="rad about z")
 
 
+# Smaller than any household thing (0.1 mm); also keeps subnormal floats such as 1e-320 out.
+MIN_SIZE_M = 1e-4
+
+
 class SizeIn(_In):
-    x: float = Field(gt=0, description="m")
-    y: float = Field(gt=0, description="m")
-    z: float = Field(gt=0, description="m")
+    x: float = Field(ge=MIN_SIZE_M, description="m")
+    y: float = Field(ge=MIN_SIZE_M, description="m")
+    z: float = Field(ge=MIN_SIZE_M, description="m")
 
 
 class RelationsIn(_In):

@@ -6,20 +6,20 @@ runs under one lock because the kinematics model's scratch data is shared.
 
 from __future__ import annotations
 
-import asyncio
-import inspect
 import threading
-from collections.abc import Awaitable, Callable
-from typing import Any, Optional, Union
+from typing import Any, Optional
 
 from fastapi import APIRouter, Depends, Request
-from fastapi.responses import JSONResponse, Response
+from fastapi.responses import Response
 from pydantic import BaseModel, ConfigDict, Field
 
 from semantic_twin.tasks import ACTIONS, Planner, PlanConflictError, TaskRequest, simulate
 from semantic_twin.world import World
 
-from .errors import error_body
+from .auth import Auth
+from .errors import error_response, error_responses
+from .limits import json_body
+from .objects import json_response
 
 _ID = r"^[A-Za-z][A-Za-z0-9_\-]{0,127}$"
 
@@ -89,61 +89,41 @@ class SimulationOut(FeasibilityOut):
     objects: dict[str, Any] = Field(description="changed objects as they would be after the plan")
 
 
-def _json(data: Any, status: int = 200) -> Response:
-    import json
-    return Response(json.dumps(data, separators=(",", ":"), allow_nan=False), status_code=status,
-                    media_type="application/json")
+def tasks_router(world: World, auth: Auth, *, default_home: str = "paper_lab",
+                 planner: Planner | None = None) -> APIRouter:
+    """The /tasks endpoints over `world`, checked by `auth` against the body's home.
 
-
-Check = Callable[[Request], Union[None, Awaitable[None]]]
-
-
-def _call(check: Check, request: Request) -> None:
-    """Run an auth check, sync or async, from a sync handler (FastAPI's thread pool: no running loop here)."""
-    out = check(request)
-    if inspect.isawaitable(out):
-        asyncio.run(out)  # type: ignore[arg-type]
-
-
-async def _no_check() -> None:
-    return None
-
-
-def tasks_router(world: World, *, read: Check | None = None, write: Check | None = None,
-                 default_home: str = "paper_lab", planner: Planner | None = None) -> APIRouter:
-    """The /tasks endpoints over `world`; `read` / `write` are the app's auth checks (taking the request).
-
-    Both endpoints are reads (planning and simulating change nothing) and depend on `read`; a simulate
-    with `"commit": true` writes, so it also passes `write`.
+    Both endpoints are reads (planning and simulating change nothing); a simulate with
+    `"commit": true` writes, so it also needs the write right.
     """
-    router = APIRouter(tags=["tasks"], dependencies=[Depends(read or _no_check)])
+    router = APIRouter(tags=["tasks"], dependencies=[Depends(json_body)])
     planner = planner or Planner(world)
     lock = threading.Lock()
-    errors = {code: {"model": dict} for code in (401, 404, 409, 422)}
+    errors = error_responses(400, 401, 403, 404, 405, 408, 409, 413, 415, 421, 422, 429, 503)
 
     @router.post("/tasks/feasibility", response_model=FeasibilityOut, responses=errors)  # type: ignore[arg-type]
     def feasibility(body: TaskIn, request: Request) -> Response:
         """Whether the robot can do the task now: `feasible`, the chosen objects, the `plan` and every check."""
+        auth.require(request, "read", body.home or default_home)
         req = body.request()
         with lock:
             result = planner.evaluate(body.home or default_home, req, allow_base_motion=body.allow_base_motion)
-        return _json(result.as_dict())
+        return json_response(result.as_dict())
 
     @router.post("/tasks/simulate", response_model=SimulationOut, responses=errors)  # type: ignore[arg-type]
     def simulate_task(body: SimulateIn, request: Request) -> Response:
         """Plan the task and apply its effects to a copy of the home; with `commit`, write them to the twin."""
-        if body.commit and write is not None:
-            _call(write, request)
-        req = body.request()
         home = body.home or default_home
+        auth.require(request, "write" if body.commit else "read", home)
+        req = body.request()
         with lock:
             sim = simulate(world, home, req, planner=planner, allow_base_motion=body.allow_base_motion)
             if body.commit and sim.applied:
                 try:
                     sim.commit()
                 except PlanConflictError as exc:
-                    return JSONResponse(error_body("PlanConflictError", str(exc)), status_code=409)
-        return _json(sim.as_dict())
+                    return error_response(409, "PlanConflictError", str(exc))
+        return json_response(sim.as_dict())
 
     return router
 

@@ -85,6 +85,9 @@ def build_parser() -> argparse.ArgumentParser:
     serve.add_argument("--query-timeout", type=float, default=10.0, help="SPARQL query time limit in seconds")
     serve.add_argument("--rerun", nargs="?", const="rerun+http://127.0.0.1:9876/proxy", default=None, metavar="URL",
                        help="stream world changes live to a Rerun viewer (default URL rerun+http://127.0.0.1:9876/proxy)")
+    from api.server import add_arguments
+
+    add_arguments(serve)
     serve.set_defaults(func=_serve)
     return parser
 

@@ -14,7 +14,7 @@ import rdflib
 from rdflib.plugins.stores.sparqlstore import SPARQLStore
 from SPARQLWrapper import CSV, JSON, TURTLE, XML, SPARQLWrapper
 
-from api.sparql import negotiate, RESULT_TYPES
+from api.sparql_protocol import negotiate, RESULT_TYPES
 from api_fixtures import *  # noqa: F401,F403
 from api_fixtures import AUTH, Api, snapshot
 

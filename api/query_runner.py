@@ -1,0 +1,305 @@
+"""Where SPARQL queries are evaluated under their time limit: worker processes, or worker threads.
+
+Processes (the embedded store on disk, what `serve` runs): a small pool of worker processes
+(`api.query_worker`) opens the store read-only. A query whose answer has not come back at its
+deadline gets 503, and its worker is killed and replaced, so no number of runaway queries
+(aggregates over cross joins, query plans that run for minutes, a SERVICE that never answers)
+holds the endpoint past one deadline, and their memory goes with the worker. A worker that
+grows past `max_worker_rss` is replaced too. See docs/ARCHITECTURE.md for the measurement.
+
+Threads (the in-memory store and the remote store): a query is evaluated on a daemon thread, and
+its result is serialised into a writer whose `write()` raises once the deadline has passed, so a
+query that streams rows stops within milliseconds of its deadline. One that produces no row
+before it has done all its work cannot be interrupted from Python: the client gets its 503 at the
+deadline, the evaluation finishes in the background and is discarded. At most `max_abandoned`
+such abandoned evaluations may run at once; past that, new queries get 503 at once. (On the
+remote store the deadline is the HTTP call's timeout, so nothing runs on here.)
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import multiprocessing as mp
+import queue
+import threading
+import time
+from collections.abc import Callable
+from concurrent.futures import Future, ThreadPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Protocol
+
+import pyoxigraph as ox
+
+from semantic_twin.errors import InvalidQueryError, QueryTimeoutError, StoreError, TwinError
+from semantic_twin.world import World
+
+from .sparql_protocol import GRAPH_TYPES, RESULT_TYPES, NotAcceptable, negotiate
+
+MAX_RESULT_BYTES = 256 << 20
+MAX_WORKER_RSS = 512 << 20
+
+
+@dataclass(frozen=True)
+class QueryJob:
+    """A query ready for the store: full text (prefixes added), dataset, and the Accept header."""
+
+    sparql: str
+    default_graph: list[str] | None
+    named_graphs: list[str] | None
+    accept: str | None
+
+
+class QueryRunner(Protocol):
+    timeout_s: float
+
+    async def run(self, job: QueryJob) -> tuple[bytes, str]: ...
+
+    def close(self) -> None: ...
+
+
+# --- threads -----------------------------------------------------------------------------------
+class _Deadline(Exception):
+    pass
+
+
+class _DeadlineWriter:
+    """A binary sink for pyoxigraph's serialisers that aborts them once the deadline has passed."""
+
+    def __init__(self, deadline: float, cancelled: threading.Event, limit: int) -> None:
+        self.deadline, self.cancelled, self.limit = deadline, cancelled, limit
+        self.parts: list[bytes] = []
+        self.size = 0
+
+    def write(self, b: bytes) -> int:
+        if self.cancelled.is_set() or time.monotonic() > self.deadline:
+            raise _Deadline("deadline")
+        self.size += len(b)
+        if self.size > self.limit:
+            raise _Deadline("size")
+        self.parts.append(bytes(b))
+        return len(b)
+
+    def flush(self) -> None:
+        pass
+
+
+class DaemonPool:
+    """A fixed pool of daemon threads (an abandoned evaluation must not hold up interpreter exit)."""
+
+    def __init__(self, n: int) -> None:
+        self._q: queue.SimpleQueue[tuple[Future, Callable[..., Any], dict[str, Any]] | None] = queue.SimpleQueue()
+        self._threads = [threading.Thread(target=self._work, name=f"sparql-{i}", daemon=True) for i in range(n)]
+        for t in self._threads:
+            t.start()
+
+    def _work(self) -> None:
+        while (job := self._q.get()) is not None:
+            fut, fn, kwargs = job
+            if not fut.set_running_or_notify_cancel():
+                continue
+            try:
+                fut.set_result(fn(**kwargs))
+            except BaseException as exc:  # noqa: BLE001 - handed to the waiting request
+                fut.set_exception(exc)
+
+    def submit(self, fn: Callable[..., Any], **kwargs: Any) -> Future:
+        fut: Future = Future()
+        self._q.put((fut, fn, kwargs))
+        return fut
+
+    def shutdown(self) -> None:
+        for _ in self._threads:
+            self._q.put(None)
+
+
+class ThreadRunner:
+    """Evaluates queries on daemon threads under a time limit (see the module doc)."""
+
+    def __init__(self, world: World, *, timeout_s: float = 10.0, max_abandoned: int = 2, workers: int = 16,
+                 max_result_bytes: int = MAX_RESULT_BYTES) -> None:
+        self.world, self.timeout_s, self.max_abandoned = world, timeout_s, max_abandoned
+        self.max_result_bytes = max_result_bytes
+        self._pool = DaemonPool(workers + max_abandoned)
+        self._abandoned = 0
+        self._lock = threading.Lock()
+
+    @property
+    def abandoned(self) -> int:
+        """Evaluations that passed their deadline and are still running."""
+        return self._abandoned
+
+    def evaluate(self, job: QueryJob, deadline: float, cancelled: threading.Event) -> tuple[bytes, str]:
+        """Run one query and serialise its result in the negotiated format (runs on a worker thread)."""
+        limit = getattr(self.world.store, "time_limit", None)  # RemoteStore: the HTTP call gets the deadline
+        with limit(deadline - time.monotonic()) if limit is not None else contextlib.nullcontext():
+            try:
+                result = self.world.store.query(job.sparql, default_graph=job.default_graph,
+                                                named_graphs=job.named_graphs,
+                                                union_default_graph=job.default_graph is None)
+            except RuntimeError as exc:
+                raise InvalidQueryError(f"query evaluation failed: {exc}") from None
+        try:
+            media, fmt = negotiate(job.accept, RESULT_TYPES if isinstance(result, (ox.QuerySolutions, ox.QueryBoolean))
+                                   else GRAPH_TYPES)
+        except NotAcceptable:
+            del result
+            raise
+        out = _DeadlineWriter(deadline, cancelled, self.max_result_bytes)
+        error = self._serialize(result, out, fmt)
+        # pyoxigraph's result iterators must be dropped on the thread that made them: drop it here,
+        # before an error (whose traceback could keep it alive) leaves this thread.
+        del result
+        if error is not None:
+            raise error
+        return b"".join(out.parts), media
+
+    def _serialize(self, result: Any, out: _DeadlineWriter, fmt: Any) -> TwinError | None:
+        """Serialise into `out`; return (not raise) the error, so no traceback holds on to `result`."""
+        try:
+            if isinstance(result, (ox.QuerySolutions, ox.QueryTriples, ox.QueryBoolean)):
+                result.serialize(out, format=fmt)
+            else:  # a list of triples from the remote store
+                ox.serialize(result, out, format=fmt)
+            return None
+        except _Deadline as exc:
+            reason = str(exc)
+        except (OSError, RuntimeError) as exc:
+            reason = "deadline" if "deadline" in str(exc) else "size" if "size" in str(exc) else type(exc).__name__
+        if reason == "size":
+            return QueryTimeoutError(f"the result is larger than {self.max_result_bytes} bytes; "
+                                     "narrow the query or add a LIMIT")
+        if reason == "deadline":
+            return QueryTimeoutError(f"query exceeded the {self.timeout_s:g} s time limit and was cancelled")
+        return InvalidQueryError(f"query evaluation failed ({reason})")
+
+    async def run(self, job: QueryJob) -> tuple[bytes, str]:
+        if self._abandoned >= self.max_abandoned:
+            raise QueryTimeoutError(f"the server is still finishing {self._abandoned} cancelled queries; retry later")
+        deadline = time.monotonic() + self.timeout_s
+        cancelled = threading.Event()
+        fut = self._pool.submit(self.evaluate, job=job, deadline=deadline, cancelled=cancelled)
+        afut = asyncio.wrap_future(fut)
+        try:
+            return await asyncio.wait_for(asyncio.shield(afut), timeout=self.timeout_s + 0.05)
+        except asyncio.TimeoutError:
+            cancelled.set()
+            afut.add_done_callback(lambda f: f.cancelled() or f.exception())  # retrieved: no "never retrieved" log
+            with self._lock:
+                self._abandoned += 1
+
+            def done(_: Any) -> None:
+                with self._lock:
+                    self._abandoned -= 1
+
+            fut.add_done_callback(done)
+            raise QueryTimeoutError(f"query exceeded the {self.timeout_s:g} s time limit; its evaluation "
+                                    "is being abandoned") from None
+
+    def close(self) -> None:
+        self._pool.shutdown()
+
+
+# --- processes ---------------------------------------------------------------------------------
+class _Worker:
+    """One worker process and the parent's end of its pipe."""
+
+    def __init__(self, ctx: Any, path: str) -> None:
+        from . import query_worker
+
+        self.conn, child = ctx.Pipe()
+        self.proc = ctx.Process(target=query_worker.main, args=(child, path), daemon=True, name="sparql-worker")
+        self.proc.start()
+        child.close()
+
+    def kill(self) -> None:
+        self.proc.kill()
+        self.proc.join(5)
+        self.conn.close()
+
+
+_ERRORS: dict[str, Callable[[str], Exception]] = {
+    "syntax": InvalidQueryError, "evaluation": InvalidQueryError, "not_acceptable": NotAcceptable,
+    "too_large": lambda m: QueryTimeoutError(m + "; narrow the query or add a LIMIT"), "store": StoreError,
+}
+
+
+class ProcessRunner:
+    """Evaluates queries in a pool of worker processes over the store opened read-only (see the module doc)."""
+
+    def __init__(self, world: World, store_path: Path, *, timeout_s: float = 10.0, workers: int = 2,
+                 max_result_bytes: int = MAX_RESULT_BYTES, max_worker_rss: int = MAX_WORKER_RSS) -> None:
+        self.world, self.timeout_s, self.path = world, timeout_s, str(store_path)
+        self.workers, self.max_result_bytes, self.max_worker_rss = workers, max_result_bytes, max_worker_rss
+        self._ctx = mp.get_context("spawn")  # a fork would copy the server's threads and RocksDB handles
+        self._idle: queue.Queue[_Worker] = queue.Queue()
+        self._closed = False
+        self.killed = 0
+        for _ in range(workers):
+            self._idle.put(_Worker(self._ctx, self.path))
+        # Each waiting request holds a thread while it waits for a worker or an answer.
+        self._waiters = ThreadPoolExecutor(max_workers=max(8, 8 * workers), thread_name_prefix="sparql-wait")
+
+    def _replace(self, worker: _Worker) -> None:
+        worker.kill()
+        if not self._closed:
+            self._idle.put(_Worker(self._ctx, self.path))
+
+    def _call(self, job: QueryJob, deadline: float) -> tuple[bytes, str]:
+        try:
+            worker = self._idle.get(timeout=max(0.0, deadline - time.monotonic()))
+        except queue.Empty:
+            raise QueryTimeoutError(f"all {self.workers} query workers stayed busy for the {self.timeout_s:g} s "
+                                    "time limit; retry later") from None
+        try:
+            worker.conn.send({"sparql": job.sparql, "default_graph": job.default_graph,
+                              "named_graphs": job.named_graphs, "accept": job.accept,
+                              "max_result_bytes": self.max_result_bytes,
+                              "generation": getattr(self.world.store, "generation", 0)})
+            ready = worker.conn.poll(max(0.0, deadline - time.monotonic()))
+            reply = worker.conn.recv() if ready else None
+        except (EOFError, OSError):
+            reply = ("error", "died", "", 0)
+        if reply is None or reply[1] == "died":
+            self.killed += 1
+            threading.Thread(target=self._replace, args=(worker,), daemon=True).start()
+            if reply is None:
+                raise QueryTimeoutError(f"query exceeded the {self.timeout_s:g} s time limit; its worker was "
+                                        "stopped")
+            raise StoreError("the query worker died evaluating this query; it has been replaced")
+        status, a, b, rss = reply
+        if rss > self.max_worker_rss:
+            threading.Thread(target=self._replace, args=(worker,), daemon=True).start()
+        else:
+            self._idle.put(worker)
+        if status == "ok":
+            return a, b
+        raise _ERRORS.get(a, StoreError)(b)
+
+    async def run(self, job: QueryJob) -> tuple[bytes, str]:
+        deadline = time.monotonic() + self.timeout_s
+        return await asyncio.get_running_loop().run_in_executor(self._waiters, self._call, job, deadline)
+
+    def close(self) -> None:
+        self._closed = True
+        while True:
+            try:
+                self._idle.get_nowait().kill()
+            except queue.Empty:
+                break
+        self._waiters.shutdown(wait=False, cancel_futures=True)
+
+
+def make_runner(world: World, *, timeout_s: float, max_abandoned: int = 2, workers: int = 2,
+                isolation: str = "auto") -> ThreadRunner | ProcessRunner:
+    """Worker processes for the embedded store on disk (`isolation='auto'` or 'process'), else threads."""
+    path = getattr(world.store, "path", None)
+    if isolation == "process" and path is None:
+        raise ValueError("process isolation needs the embedded store on disk")
+    if isolation != "thread" and path is not None:
+        return ProcessRunner(world, Path(path), timeout_s=timeout_s, workers=workers)
+    return ThreadRunner(world, timeout_s=timeout_s, max_abandoned=max_abandoned)
+
+
+__all__ = ["ProcessRunner", "QueryJob", "QueryRunner", "ThreadRunner", "make_runner"]

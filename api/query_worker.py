@@ -1,0 +1,92 @@
+"""A query worker process: opens the embedded store read-only and answers SPARQL jobs sent over a pipe.
+
+Its own process, so the server can kill it when a query passes its deadline (an aggregate or a
+query plan that runs for minutes cannot be interrupted inside pyoxigraph), and so its memory goes
+back to the system with it.
+"""
+
+from __future__ import annotations
+
+import os
+from multiprocessing.connection import Connection
+from typing import Any
+
+import pyoxigraph as ox
+
+from .sparql_protocol import GRAPH_TYPES, RESULT_TYPES, NotAcceptable, negotiate
+
+
+class _TooLarge(Exception):
+    pass
+
+
+class _Sink:
+    """A binary sink for pyoxigraph's serialisers, refusing more than `limit` bytes."""
+
+    def __init__(self, limit: int) -> None:
+        self.limit, self.size, self.parts = limit, 0, []  # type: ignore[var-annotated]
+
+    def write(self, b: bytes) -> int:
+        self.size += len(b)
+        if self.size > self.limit:
+            raise _TooLarge()
+        self.parts.append(bytes(b))
+        return len(b)
+
+    def flush(self) -> None:
+        pass
+
+
+def rss_bytes() -> int:
+    """This process's resident memory."""
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
+
+
+def answer(store: ox.Store, job: dict[str, Any]) -> tuple[str, Any, Any]:
+    """("ok", body, media) or ("error", kind, message) for one job; never raises for a bad query."""
+    graphs = job["default_graph"]
+    sink = _Sink(job["max_result_bytes"])
+    try:
+        result = store.query(job["sparql"],
+                             default_graph=None if graphs is None else [ox.NamedNode(g) for g in graphs],
+                             named_graphs=None if job["named_graphs"] is None
+                             else [ox.NamedNode(g) for g in job["named_graphs"]],
+                             use_default_graph_as_union=graphs is None)
+        offers = RESULT_TYPES if isinstance(result, (ox.QuerySolutions, ox.QueryBoolean)) else GRAPH_TYPES
+        media, fmt = negotiate(job["accept"], offers)
+        result.serialize(sink, format=fmt)
+        return "ok", b"".join(sink.parts), media
+    except NotAcceptable as exc:
+        return "error", "not_acceptable", str(exc)
+    except SyntaxError as exc:
+        return "error", "syntax", f"malformed SPARQL query: {exc}"
+    except _TooLarge:
+        return "error", "too_large", f"the result is larger than {job['max_result_bytes']} bytes"
+    except (OSError, RuntimeError) as exc:
+        if sink.size > sink.limit:
+            return "error", "too_large", f"the result is larger than {job['max_result_bytes']} bytes"
+        # Not echoed: the message of a failed SERVICE call can carry what the endpoint sent.
+        return "error", "evaluation", f"query evaluation failed ({type(exc).__name__})"
+
+
+def main(conn: Connection, path: str) -> None:
+    """Serve jobs until the pipe closes; reopen the store whenever the writer's generation moved on."""
+    store, generation = None, None
+    while True:
+        try:
+            job = conn.recv()
+        except EOFError:
+            return
+        if store is None or job["generation"] != generation:
+            store = None  # the old snapshot's files are released before the new one opens
+            try:
+                store = ox.Store.read_only(path)
+            except OSError as exc:
+                conn.send(("error", "store", f"cannot open the store read-only: {exc}", rss_bytes()))
+                continue
+            generation = job["generation"]
+        conn.send((*answer(store, job), rss_bytes()))
+
+
+__all__ = ["answer", "main", "rss_bytes"]

@@ -1,0 +1,123 @@
+"""Checks on untrusted SPARQL text before any engine parses it: nesting depth, operator chains, SERVICE, LOAD.
+
+pyoxigraph's parser and evaluator recurse once per nesting level and per chained operator, and
+overflow the native stack (the whole process dies) at a few thousand of either; its SERVICE and
+LOAD fetch any URL with no timeout. This module scans the text lexically (strings, IRIs and
+comments are skipped, so nothing inside them counts) and refuses what the engine must never see.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+
+from .errors import InvalidQueryError
+
+MAX_DEPTH = 64  # brackets ( { [ open at once; the engine crashed at 3,000 ({ }) and 10,000 (( ))
+MAX_OPERATORS = 256  # chained operators in one text; the engine crashed at 3,000 OPTIONAL/MINUS/path steps
+
+
+class RefusedQueryError(InvalidQueryError):
+    """SPARQL text that names a feature or a size the server refuses before evaluating anything."""
+
+
+@dataclass(frozen=True)
+class QueryLimits:
+    """What untrusted SPARQL may contain: bracket depth, operator count, and the allowed remote endpoints."""
+
+    max_depth: int = MAX_DEPTH
+    max_operators: int = MAX_OPERATORS
+    service_allow: tuple[str, ...] = field(default=())
+
+    def allows(self, url: str) -> bool:
+        """Whether `url` is one of the allowed endpoints (exactly, or below one that ends with '/')."""
+        return any(url == a or (a.endswith("/") and url.startswith(a)) for a in self.service_allow)
+
+
+# One alternation, tried at each position; the first group that matches names the token.
+_TOKEN = re.compile(r"""
+    (?P<comment>\#[^\n\r]*)
+  | (?P<string>'''(?:[^'\\]|\\.|'(?!''))*'''|\"\"\"(?:[^"\\]|\\.|"(?!""))*\"\"\"
+               |'(?:[^'\\\n\r]|\\.)*'|"(?:[^"\\\n\r]|\\.)*")
+  | (?P<iri><[^<>"{}|^`\\\s]*>)
+  | (?P<var>[?$][A-Za-z0-9_\u00B7-\uFFFF]+)
+  | (?P<word>[A-Za-z_\u00C0-\uFFFF][A-Za-z0-9_\-.\u00B7-\uFFFF]*(?::[A-Za-z0-9_\-.:%\u00B7-\uFFFF]*)?
+             |:[A-Za-z0-9_\-.:%\u00B7-\uFFFF]*)
+  | (?P<number>[0-9]+(?:\.[0-9]*)?(?:[eE][+-]?[0-9]+)?)
+  | (?P<op>\|\||&&|!=|<=|>=|\^\^|[(){}\[\]!/|^+*\-<>=])
+  | (?P<space>\s+)
+  | (?P<other>.)
+""", re.VERBOSE | re.DOTALL)
+_OPEN, _CLOSE = "({[", ")}]"
+# Each of these makes the engine's parse tree one level deeper when chained.
+_CHAIN_WORDS = {"UNION", "OPTIONAL", "MINUS"}
+_CHAIN_OPS = {"||", "&&", "!", "/", "|", "^", "+", "-", "*"}
+
+
+@dataclass(frozen=True)
+class Token:
+    kind: str
+    text: str
+
+
+def tokens(sparql: str) -> Iterator[Token]:
+    """The SPARQL text's tokens, whitespace and comments left out (a lexer, not a parser)."""
+    for m in _TOKEN.finditer(sparql):
+        kind = m.lastgroup or "other"
+        if kind not in ("space", "comment"):
+            yield Token(kind, m.group())
+
+
+def iris(sparql: str) -> list[str]:
+    """Every full IRI (`<…>`) written in the text, outside strings and comments."""
+    return [t.text[1:-1] for t in tokens(sparql) if t.kind == "iri"]
+
+
+def check(sparql: str, limits: QueryLimits) -> None:
+    """Refuse (RefusedQueryError) text deeper or longer than `limits`, or naming a SERVICE / LOAD it does not allow."""
+    depth = max_depth = operators = 0
+    toks = list(tokens(sparql))
+    for i, t in enumerate(toks):
+        if t.kind == "op":
+            if t.text in _OPEN:
+                depth += 1
+                if depth > max_depth:
+                    max_depth = depth
+                    if depth > limits.max_depth:
+                        raise RefusedQueryError(
+                            f"the query nests brackets more than {limits.max_depth} deep (the nesting-depth limit, "
+                            "--sparql-max-depth); flatten it")
+            elif t.text in _CLOSE:
+                depth = max(0, depth - 1)
+            elif t.text in _CHAIN_OPS:
+                operators += 1
+        elif t.kind == "word":
+            word = t.text.upper()
+            if word in _CHAIN_WORDS:
+                operators += 1
+            elif word in ("SERVICE", "LOAD"):
+                _check_remote(word, toks[i + 1:i + 3], limits)
+        if operators > limits.max_operators:
+            raise RefusedQueryError(
+                f"the query chains more than {limits.max_operators} operators (UNION, OPTIONAL, MINUS, ||, &&, "
+                "path and arithmetic operators; the operator limit, --sparql-max-operators); split it")
+
+
+def _check_remote(word: str, following: list[Token], limits: QueryLimits) -> None:
+    """SERVICE / LOAD must name an allowed endpoint as a full IRI (never a variable or a prefixed name)."""
+    rest = [t for t in following if not (t.kind == "word" and t.text.upper() == "SILENT")]
+    target = rest[0] if rest else None
+    what = "SERVICE" if word == "SERVICE" else "LOAD"
+    if target is None or target.kind != "iri":
+        raise RefusedQueryError(f"{what} must name its endpoint as a full <IRI> on this server's allow list "
+                                "(--sparql-service-allow); it names none")
+    url = target.text[1:-1]
+    if not limits.allows(url):
+        hint = ("this server allows no remote endpoint" if not limits.service_allow
+                else "allowed: " + ", ".join(limits.service_allow))
+        raise RefusedQueryError(f"{what} <{url}> is refused: the server fetches only from endpoints allowed by "
+                                f"--sparql-service-allow; {hint}")
+
+
+__all__ = ["MAX_DEPTH", "MAX_OPERATORS", "QueryLimits", "RefusedQueryError", "Token", "check", "iris", "tokens"]
