@@ -252,11 +252,15 @@ class ProcessRunner:
         except queue.Empty:
             raise QueryTimeoutError(f"all {self.workers} query workers stayed busy for the {self.timeout_s:g} s "
                                     "time limit; retry later") from None
+        # Read under the write lock: the store bumps its generation before a write lands, so a
+        # generation read mid-write could make a worker keep a view that misses that write.
+        with self.world.store.write_lock:
+            generation = getattr(self.world.store, "generation", 0)
         try:
             worker.conn.send({"sparql": job.sparql, "default_graph": job.default_graph,
                               "named_graphs": job.named_graphs, "accept": job.accept,
                               "max_result_bytes": self.max_result_bytes,
-                              "generation": getattr(self.world.store, "generation", 0)})
+                              "generation": generation})
             ready = worker.conn.poll(max(0.0, deadline - time.monotonic()))
             reply = worker.conn.recv() if ready else None
         except (EOFError, OSError):

@@ -107,31 +107,42 @@ class SpatialIndex:
         return out
 
 
+def _centre_distance(a: Box, b: Box) -> float:
+    return math.hypot(a.pose.x - b.pose.x, a.pose.y - b.pose.y)
+
+
 def relations_of(oid: str, box: Box, index: SpatialIndex, is_receptacle: Callable[[str], bool]) -> Relations:
-    """onTopOf, inside and near of one object against the boxes in the index (itself excluded)."""
-    support: tuple[float, str] | None = None
-    container: tuple[float, str] | None = None
+    """onTopOf, inside and near of one object against the boxes in the index (itself excluded).
+
+    Ties are broken by a fixed rule, never by iteration order: the support is the highest top
+    face, the container the smallest receptacle; among equals, the one whose centre is nearest
+    the object's (in the floor plane), then the smallest id.
+    """
+    support: tuple[float, float, str] | None = None  # (-top z, distance, id): the smallest wins
+    container: tuple[float, float, str] | None = None  # (volume, distance, id)
     near: list[tuple[float, str]] = []
     for other in index.around(box):
         if other == oid:
             continue
         ob = index.box(other)
         if is_inside(box, ob):
-            if is_receptacle(other) and (container is None or ob.volume < container[0]):
-                container = (ob.volume, other)
+            if is_receptacle(other):
+                key = (ob.volume, _centre_distance(box, ob), other)
+                if container is None or key < container:
+                    container = key
             continue
         if rests_on(box, ob):
-            if support is None or ob.z1 > support[0]:
-                support = (ob.z1, other)
+            key = (-ob.z1, _centre_distance(box, ob), other)
+            if support is None or key < support:
+                support = key
             continue
         if is_inside(ob, box) or rests_on(ob, box):
             continue  # the reverse relation, not nearness
         g = box.gap(ob)
         if g <= NEAR_M:
             near.append((g, other))
-    near.sort()
     return Relations(
-        on_top_of=support[1] if support else None,
-        inside=container[1] if container else None,
+        on_top_of=support[2] if support else None,
+        inside=container[2] if container else None,
         near=tuple(sorted(o for _, o in near)),
     )
