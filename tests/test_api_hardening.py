@@ -1,0 +1,304 @@
+"""Attacks from 127.0.0.1 without a token: none crashes, hijacks or stalls the service, and none changes the store."""
+
+from __future__ import annotations
+
+import socket
+import threading
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import httpx
+import pytest
+import uvicorn
+
+from api.app import create_app
+from api.auth import Principal, load_tokens, loopback_hosts
+from api.limits import Limits, guarded_h11
+from api_fixtures import TOKEN, AUTH, api_ontology, free_port, snapshot  # noqa: F401
+from semantic_twin import codec
+from semantic_twin.ontology import Ontology
+from semantic_twin.store import EmbeddedStore
+from semantic_twin.world import World
+
+N = 10_000
+NESTED = {
+    "filter": "SELECT * WHERE { ?s ?p ?o FILTER(" + "(" * N + "true" + ")" * N + ") }",
+    "groups": "SELECT * WHERE " + "{" * N + " ?s ?p ?o " + "}" * N,
+    "subselect": "SELECT * WHERE { " + "{ SELECT * WHERE " * N + "{ ?s ?p ?o }" + " }" * N + " }",
+    "union": "SELECT * WHERE { " + " UNION ".join(["{?s ?p ?o}"] * 3000) + " }",
+    "optional": "SELECT * WHERE { ?s ?p ?o " + " ".join(["OPTIONAL {?s ?p ?o}"] * 3000) + " }",
+    "or": "SELECT * WHERE { ?s ?p ?o FILTER(" + " || ".join(["true"] * N) + ") }",
+    "path": "SELECT * WHERE { ?s " + "/".join(["<http://a>"] * 3000) + " ?o }",
+}
+HOME2 = "flat_2"
+
+
+class Server:
+    """uvicorn in a thread with the server's own h11 protocol (header timeout, connection cap)."""
+
+    def __init__(self, app, limits: Limits = Limits()) -> None:  # type: ignore[no-untyped-def]
+        self.port = free_port()
+        self.url = f"http://127.0.0.1:{self.port}"
+        self.server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=self.port, log_level="warning",
+                                                    access_log=False, lifespan="off", http=guarded_h11(limits)))
+        self.thread = threading.Thread(target=self.server.run, daemon=True)
+
+    def __enter__(self) -> "Server":
+        self.thread.start()
+        while not self.server.started:
+            time.sleep(0.02)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.server.should_exit = True
+        self.thread.join(timeout=10)
+
+
+@pytest.fixture(scope="module")
+def world(api_ontology: Ontology, tmp_path_factory: pytest.TempPathFactory) -> Iterator[World]:  # noqa: F811
+    # On disk, as `serve` runs it: queries are evaluated in worker processes.
+    w = World(EmbeddedStore(tmp_path_factory.mktemp("hardening") / "store"), api_ontology)
+    w.load_bundled_scene("paper_lab")
+    w.create_home(HOME2)
+    yield w
+    w.close()
+
+
+SCOPED = "scoped-token-0123456789"
+
+
+@pytest.fixture(scope="module")
+def server(world: World) -> Iterator[Server]:
+    scoped = [(SCOPED, Principal("kitchen", frozenset({HOME2}), frozenset({"read", "write"})))]
+    app = create_app(world, token=TOKEN, scoped_tokens=scoped, allowed_hosts=loopback_hosts(), query_timeout_s=2.0,
+                     limits=Limits(header_timeout_s=0.5, body_timeout_s=0.5, max_anonymous_queries=2))
+    with Server(app, Limits(header_timeout_s=0.5, max_connections=64)) as s:
+        yield s
+    app.state.query_runner.close()
+
+
+@pytest.fixture()
+def client(server: Server) -> Iterator[httpx.Client]:
+    with httpx.Client(base_url=server.url, timeout=30) as c:
+        yield c
+
+
+def _alive(c: httpx.Client) -> None:
+    assert c.get("/sparql", params={"query": "ASK { ?s ?p ?o }"}).json()["boolean"] is True
+
+
+@pytest.mark.parametrize("form", sorted(NESTED))
+def test_deep_queries_are_refused_before_the_engine(client: httpx.Client, world: World, form: str) -> None:
+    before = snapshot(world)
+    r = client.post("/sparql", content=NESTED[form], headers={"Content-Type": "application/sparql-query"})
+    assert r.status_code == 400, r.text[:300]
+    assert r.json()["error"] == "RefusedQueryError" and "limit" in r.json()["detail"]
+    u = client.post("/sparql/update", content="DELETE WHERE " + NESTED[form].split("WHERE ", 1)[1],
+                    headers={"Content-Type": "application/sparql-update", **AUTH})
+    assert u.status_code == 400, u.text[:300]
+    _alive(client)
+    assert snapshot(world) == before
+
+
+@pytest.fixture()
+def hanging_endpoint() -> Iterator[tuple[str, list[socket.socket]]]:
+    """A TCP listener that accepts and never answers; the list collects the connections it got."""
+    srv = socket.socket()
+    srv.bind(("127.0.0.1", 0))
+    srv.listen(16)
+    srv.settimeout(0.2)
+    got: list[socket.socket] = []
+    stop = threading.Event()
+
+    def accept() -> None:
+        while not stop.is_set():
+            try:
+                got.append(srv.accept()[0])
+            except OSError:
+                pass
+
+    th = threading.Thread(target=accept, daemon=True)
+    th.start()
+    yield f"http://127.0.0.1:{srv.getsockname()[1]}/sparql", got
+    stop.set()
+    th.join(2)
+    for s in got:
+        s.close()
+    srv.close()
+
+
+def test_service_and_load_are_refused_and_fetch_nothing(client: httpx.Client, world: World,
+                                                        hanging_endpoint: tuple[str, list[socket.socket]]) -> None:
+    url, got = hanging_endpoint
+    before = snapshot(world)
+    for q in (f"SELECT * WHERE {{ SERVICE <{url}> {{ ?s ?p ?o }} }}",
+              f"SELECT * WHERE {{ SERVICE SILENT <{url}> {{ ?s ?p ?o }} }}",
+              "SELECT * WHERE { BIND(<%s> AS ?e) SERVICE ?e { ?s ?p ?o } }" % url):
+        r = client.get("/sparql", params={"query": q})
+        assert r.status_code == 400 and "SERVICE" in r.json()["detail"], r.text
+    for u in (f"LOAD <{url}>", f"LOAD SILENT <{url}> INTO GRAPH <{codec.home_iri('paper_lab')}>",
+              "LOAD <file:///etc/passwd>"):
+        r = client.post("/sparql/update", data={"update": u}, headers=AUTH)
+        assert r.status_code == 400 and "LOAD" in r.json()["detail"] and "root:" not in r.text, r.text
+    time.sleep(0.3)
+    assert got == []  # nothing connected to the endpoint
+    _alive(client)
+    assert snapshot(world) == before
+
+
+@pytest.mark.parametrize("update", [
+    "DROP GRAPH <http://example.org/missing>",
+    "CLEAR GRAPH <http://example.org/missing>",
+    "INSERT DATA { <https://w3id.org/semantic-twin/home/paper_lab/cup> rdfs:label \"x\" } ; "
+    "DROP GRAPH <http://example.org/missing>",
+])
+def test_failing_updates_are_400_and_change_nothing(client: httpx.Client, world: World, update: str) -> None:
+    before = snapshot(world)
+    r = client.post("/sparql/update", data={"update": update}, headers=AUTH)
+    assert r.status_code == 400 and set(r.json()) == {"error", "detail"}, r.text
+    assert snapshot(world) == before
+
+
+def test_framework_errors_have_the_error_body(client: httpx.Client) -> None:
+    r = client.get("/no/such/endpoint")
+    assert r.status_code == 404 and r.json()["error"] == "NotFound"
+    r = client.put("/objects/cup", json={})
+    assert r.status_code == 405 and r.headers["allow"] == "GET, PATCH, DELETE" and r.json()["error"]
+    r = client.delete("/sparql")
+    assert r.status_code == 405 and r.headers["allow"] == "GET, HEAD, POST"
+    r = client.post("/objects", content='{"id": "x"}', headers={"Content-Type": "text/plain", **AUTH})
+    assert r.status_code == 415 and r.json()["error"] == "UnsupportedMediaType"
+    r = client.post("/sparql", content="ASK {}", headers={"Content-Type": "text/plain"})
+    assert r.status_code == 415 and r.json()["error"] == "UnsupportedMediaType"
+    r = client.get("/objects", params={"bogus": "1"})
+    assert r.status_code == 422 and r.json()["error"]
+
+
+def test_minor_inputs(client: httpx.Client, world: World) -> None:
+    before = snapshot(world)
+    tiny = {"id": "speck", "class": "Cup", "pose": {"x": 3.0, "y": -3.3, "z": 0.75},
+            "size": {"x": 1e-320, "y": 0.08, "z": 0.1}}
+    assert client.post("/objects", json=tiny, headers=AUTH).status_code == 422
+    dup = '{"id": "a", "id": "b", "class": "Cup", "pose": {"x": 0, "y": 0}, "size": {"x": 1, "y": 1, "z": 1}}'
+    r = client.post("/objects", content=dup, headers={"Content-Type": "application/json", **AUTH})
+    assert r.status_code == 400 and r.json()["error"] == "DuplicateKey"
+    cup = client.get("/objects/cup").json()
+    assert client.patch("/objects/cup", json={}, headers=AUTH).status_code == 200
+    assert client.patch("/objects/cup", json={"state": cup["state"], "pose": cup["pose"]},
+                        headers=AUTH).status_code == 200
+    assert snapshot(world) == before  # no new revision
+
+
+def test_anonymous_queries_are_bounded_with_429(server: Server) -> None:
+    slow = "SELECT (COUNT(*) AS ?n) WHERE { ?a ?b ?c . ?d ?e ?f . ?g ?h ?i }"
+    codes: list[int] = []
+
+    def one() -> None:
+        with httpx.Client(base_url=server.url, timeout=30) as c:
+            codes.append(c.get("/sparql", params={"query": slow}).status_code)
+
+    threads = [threading.Thread(target=one) for _ in range(2)]
+    for t in threads:
+        t.start()
+    time.sleep(0.5)
+    with httpx.Client(base_url=server.url, timeout=30) as c:
+        r = c.get("/sparql", params={"query": "ASK {}"})
+        assert r.status_code == 429 and r.headers["retry-after"] and r.json()["error"] == "TooManyRequests"
+        assert c.get("/sparql", params={"query": "ASK {}"}, headers=AUTH).status_code in (200, 503)  # a token passes
+    for t in threads:
+        t.join(60)
+
+
+def test_host_header_is_checked(client: httpx.Client) -> None:
+    r = client.get("/objects/cup", headers={"Host": "evil.example:8000"})
+    assert r.status_code == 421 and r.json()["error"] == "MisdirectedRequest"
+    assert client.get("/objects/cup", headers={"Host": "localhost:8000"}).status_code == 200
+
+
+def test_half_sent_requests_are_dropped(server: Server) -> None:
+    socks = []
+    for _ in range(20):
+        s = socket.create_connection(("127.0.0.1", server.port))
+        s.sendall(b"GET /health HTTP/1.1\r\nHost: 127.0.0.1\r\n")  # the head never ends
+        socks.append(s)
+    body = socket.create_connection(("127.0.0.1", server.port))
+    body.sendall(b"POST /objects HTTP/1.1\r\nHost: 127.0.0.1\r\nContent-Type: application/json\r\n"
+                 b"Content-Length: 100\r\n\r\n{")
+    for s in socks:
+        s.settimeout(5)
+        assert s.recv(100) == b""  # closed by the server
+        s.close()
+    body.settimeout(5)
+    assert b"408" in body.recv(1000).split(b"\r\n")[0]
+    body.close()
+
+
+def test_scoped_tokens(client: httpx.Client, world: World) -> None:
+    scoped = {"Authorization": f"Bearer {SCOPED}"}
+    assert client.get("/homes", headers=scoped).json()["homes"] == [HOME2]
+    assert client.get(f"/homes/{HOME2}/objects", headers=scoped).status_code == 200
+    assert client.get("/homes/paper_lab/objects/cup", headers=scoped).status_code == 403
+    assert client.delete("/homes/paper_lab/objects/cup", headers=scoped).status_code == 403
+    lab = codec.home_iri("paper_lab")
+    for params in ({"query": f"SELECT * WHERE {{ GRAPH <{lab}> {{ ?s ?p ?o }} }}"},
+                   {"query": f"SELECT * FROM <{lab}> WHERE {{ ?s ?p ?o }}"},
+                   {"query": "ASK {}", "default-graph-uri": lab},
+                   {"query": "ASK {}", "named-graph-uri": lab},
+                   {"query": "ASK {}", "home": "paper_lab"}):
+        r = client.get("/sparql", params=params, headers=scoped)
+        assert r.status_code == 403, (params, r.text)
+    # what the text check cannot see still finds nothing outside its homes
+    r = client.get("/sparql", headers=scoped, params={
+        "query": "PREFIX h: <https://w3id.org/semantic-twin/> SELECT ?g WHERE { GRAPH ?g { ?s ?p ?o } }"})
+    graphs = {b["g"]["value"] for b in r.json()["results"]["bindings"]}
+    assert r.status_code == 200 and lab not in graphs
+    r = client.get("/sparql", headers=scoped, params={"query": "SELECT (COUNT(*) AS ?n) WHERE { ?s a :Cup }"})
+    assert r.json()["results"]["bindings"][0]["n"]["value"] == "0"
+
+
+def test_token_file(tmp_path: Path) -> None:
+    f = tmp_path / "tokens.toml"
+    f.write_text('[tokens.robot]\ntoken = "0123456789abcdef0"\nhomes = ["a", "b"]\nrights = ["read"]\n'
+                 '[tokens.ops]\ntoken = "fedcba98765432100"\nhomes = ["*"]\nrights = ["read", "write"]\n')
+    (robot_secret, robot), (_, ops) = load_tokens(f)
+    assert robot_secret == "0123456789abcdef0" and robot.homes == {"a", "b"} and robot.rights == {"read"}
+    assert ops.homes is None and ops.may("write", "anything")
+    f.write_text('[tokens.bad]\ntoken = "short"\nhomes = ["a"]\n')
+    with pytest.raises(ValueError, match="16 characters"):
+        load_tokens(f)
+
+
+def test_openapi_declares_the_real_codes(client: httpx.Client) -> None:
+    spec = client.get("/openapi.json").json()
+    get = spec["paths"]["/sparql"]["get"]["responses"]
+    assert {"200", "400", "403", "406", "429", "503"} <= set(get)
+    assert "application/sparql-results+json" in get["200"]["content"] and "text/turtle" in get["200"]["content"]
+    post = spec["paths"]["/objects"]["post"]["responses"]
+    assert {"201", "401", "409", "415", "422"} <= set(post)
+    assert "application/sparql-update" in spec["paths"]["/sparql/update"]["post"]["requestBody"]["content"]
+
+
+def test_runaway_queries_do_not_hold_the_endpoint(server: Server, world: World) -> None:
+    """Four runaway aggregates against two worker processes: each gets 503 at its deadline, its worker is
+    replaced, and the next query is answered (no 'still finishing' 503 after the runaways)."""
+    runner = server.server.config.app.state.query_runner
+    killed = runner.killed
+    slow = "SELECT (COUNT(*) AS ?n) WHERE { ?a ?b ?c . ?d ?e ?f . ?g ?h ?i }"
+    codes: list[int] = []
+
+    def one() -> None:
+        with httpx.Client(base_url=server.url, timeout=60) as c:
+            codes.append(c.get("/sparql", params={"query": slow}, headers=AUTH).status_code)
+
+    threads = [threading.Thread(target=one) for _ in range(4)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(60)
+    assert codes == [503] * 4
+    assert runner.killed >= killed + 2
+    with httpx.Client(base_url=server.url, timeout=60) as c:
+        r = c.get("/sparql", params={"query": "SELECT (COUNT(*) AS ?n) WHERE { ?s a :Cup }", "home": "paper_lab"})
+        assert r.status_code == 200, r.text
+        assert c.get("/objects/cup").status_code == 200
