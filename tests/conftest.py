@@ -54,3 +54,8 @@ def lab(world: World) -> World:
     """A World holding the paper lab."""
     world.load_bundled_scene("paper_lab")
     return world
+
+
+def pytest_addoption(parser: pytest.Parser) -> None:
+    parser.addoption("--soak", action="store_true", default=False,
+                     help="run the long variants of the stress tests (e.g. 30 SIGKILL rounds instead of 3)")
