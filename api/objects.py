@@ -77,12 +77,25 @@ def objects_router(world: World, auth: Auth, *, default_home: str) -> APIRouter:
     reads = error_responses(400, 401, 403, 404, 405, 421, 422, 429, 503)
     writes = error_responses(400, 401, 403, 404, 405, 408, 409, 413, 415, 421, 422, 429, 503)
 
-    def route(method: str, path: str, fn: Callable[..., Any], *, deps: Any, **kw: Any) -> None:
-        """Register `fn` at `/homes/{home}{path}` and, for the default home, at `{path}`."""
+    def route(method: str, path: str, fn: Callable[..., Any], *, deps: Any, links: tuple[str, ...] = (),
+              **kw: Any) -> None:
+        """Register `fn` at `/homes/{home}{path}` and, for the default home, at `{path}`.
+
+        `links`: operations the created object's id feeds (OpenAPI links, for stateful clients and fuzzers).
+        """
         name = fn.__name__
         deps = [deps, Depends(json_body)] if method in ("POST", "PATCH") else [deps]
+        code = str(kw.get("status_code", 200))
+
+        def linked(suffix: str, home: dict[str, str]) -> dict[str, Any]:
+            if not links:
+                return {}
+            return {"openapi_extra": {**kw.pop("openapi_extra", {}), "responses": {code: {"links": {
+                op: {"operationId": op + suffix, "parameters": {**home, "oid": "$response.body#/id"}}
+                for op in links}}}}}
+
         router.add_api_route("/homes/{home}" + path, fn, methods=[method], dependencies=deps,
-                             operation_id=f"{name}_in_home", **kw)
+                             operation_id=f"{name}_in_home", **kw, **linked("_in_home", {"home": "$request.path.home"}))
         sig = inspect.signature(fn)
 
         def shortcut(**kwargs: Any) -> Any:
@@ -91,7 +104,8 @@ def objects_router(world: World, auth: Auth, *, default_home: str) -> APIRouter:
         shortcut.__signature__ = sig.replace(parameters=[p for p in sig.parameters.values() if p.name != "home"])  # type: ignore[attr-defined]
         shortcut.__name__ = name
         shortcut.__doc__ = (fn.__doc__ or "") + f"\n\nShortcut for the default home ({default_home})."
-        router.add_api_route(path or "/", shortcut, methods=[method], dependencies=deps, operation_id=name, **kw)
+        router.add_api_route(path or "/", shortcut, methods=[method], dependencies=deps, operation_id=name, **kw,
+                             **linked("", {}))
 
     HomeP = Path(..., pattern=ID_PATTERN, description="home id")
     IdP = Path(..., pattern=ID_PATTERN, description="object id")
@@ -151,7 +165,7 @@ def objects_router(world: World, auth: Auth, *, default_home: str) -> APIRouter:
         return json_response(o.as_dict(), 201)
 
     route("POST", "/objects", create_object, deps=write, response_model=M.ObjectOut, status_code=201,
-          tags=["objects"], responses=writes)
+          tags=["objects"], responses=writes, links=("get_object", "patch_object", "delete_object"))
 
     def patch_object(body: M.ObjectPatch, home: str = HomeP, oid: str = IdP) -> Response:
         """Change pose, size, states (merged), mass, material, room or label; relations are re-derived.
