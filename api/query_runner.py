@@ -235,16 +235,27 @@ class ProcessRunner:
         self._ctx = mp.get_context("spawn")  # a fork would copy the server's threads and RocksDB handles
         self._idle: queue.Queue[_Worker] = queue.Queue()
         self._closed = False
+        self._all: set[_Worker] = set()  # idle and busy: close() stops every one
+        self._lock = threading.Lock()
         self.killed = 0
         for _ in range(workers):
-            self._idle.put(_Worker(self._ctx, self.path))
+            self._start()
         # Each waiting request holds a thread while it waits for a worker or an answer.
         self._waiters = ThreadPoolExecutor(max_workers=max(8, 8 * workers), thread_name_prefix="sparql-wait")
 
+    def _start(self) -> None:
+        with self._lock:
+            if self._closed:
+                return
+            worker = _Worker(self._ctx, self.path)
+            self._all.add(worker)
+        self._idle.put(worker)
+
     def _replace(self, worker: _Worker) -> None:
+        with self._lock:
+            self._all.discard(worker)
         worker.kill()
-        if not self._closed:
-            self._idle.put(_Worker(self._ctx, self.path))
+        self._start()
 
     def _call(self, job: QueryJob, deadline: float) -> tuple[bytes, str]:
         try:
@@ -271,6 +282,8 @@ class ProcessRunner:
             if reply is None:
                 raise QueryTimeoutError(f"query exceeded the {self.timeout_s:g} s time limit; its worker was "
                                         "stopped")
+            if self._closed:
+                raise StoreError("the server is shutting down; retry when it is back")
             raise StoreError("the query worker died evaluating this query; it has been replaced")
         status, a, b, rss = reply
         if rss > self.max_worker_rss:
@@ -286,12 +299,12 @@ class ProcessRunner:
         return await asyncio.get_running_loop().run_in_executor(self._waiters, self._call, job, deadline)
 
     def close(self) -> None:
-        self._closed = True
-        while True:
-            try:
-                self._idle.get_nowait().kill()
-            except queue.Empty:
-                break
+        """Stop every worker, busy ones too (their waiting requests get 503 at once)."""
+        with self._lock:
+            self._closed = True
+            workers, self._all = self._all, set()
+        for worker in workers:
+            worker.kill()
         self._waiters.shutdown(wait=False, cancel_futures=True)
 
 

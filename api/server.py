@@ -51,11 +51,16 @@ def _is_loopback(host: str) -> bool:
         return False
 
 
-def _server_class() -> type:
+def _server_class(on_signal: Callable[[], None]) -> type:
     import uvicorn
 
     class Server(uvicorn.Server):
-        """uvicorn's server, except that a handled SIGTERM/SIGINT is not re-raised after the drain."""
+        """uvicorn's server, except that a handled SIGTERM/SIGINT is not re-raised after the drain, and
+        `on_signal` runs (on a thread) as soon as one arrives."""
+
+        def handle_exit(self, sig: int, frame: object) -> None:
+            super().handle_exit(sig, frame)  # type: ignore[arg-type]
+            threading.Thread(target=on_signal, daemon=True).start()
 
         @contextlib.contextmanager
         def capture_signals(self) -> Iterator[None]:
@@ -118,7 +123,8 @@ def run(args: argparse.Namespace, extensions: Sequence[Extension] = ()) -> int:
         config = uvicorn.Config(app, host=host, port=port, log_level=getattr(args, "log_level", "warning"),
                                 access_log=False, http=guarded_h11(limits), timeout_graceful_shutdown=DRAIN_S,
                                 timeout_keep_alive=5)
-        _server_class()(config).run()
+        # Running queries are stopped at once (503) rather than left to outlast the drain.
+        _server_class(app.state.query_runner.close)(config).run()
     finally:
         world.close()
     return 0
