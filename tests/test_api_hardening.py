@@ -302,3 +302,29 @@ def test_runaway_queries_do_not_hold_the_endpoint(server: Server, world: World) 
         r = c.get("/sparql", params={"query": "SELECT (COUNT(*) AS ?n) WHERE { ?s a :Cup }", "home": "paper_lab"})
         assert r.status_code == 200, r.text
         assert c.get("/objects/cup").status_code == 200
+
+
+def test_an_allowed_service_that_hangs_costs_one_deadline(world: World,
+                                                          hanging_endpoint: tuple[str, list[socket.socket]]) -> None:
+    """--sparql-service-allow: the endpoint is reached, its silence ends at the query's deadline (503, the
+    worker is replaced), and the next query is answered."""
+    from semantic_twin.sparql_guard import QueryLimits
+
+    url, got = hanging_endpoint
+    app = create_app(world, token=TOKEN, query_timeout_s=1.0, query_workers=1,
+                     query_limits=QueryLimits(service_allow=(url,)))
+    try:
+        with Server(app) as s, httpx.Client(base_url=s.url, timeout=60) as c:
+            assert c.get("/sparql", params={"query": "ASK {}"}).status_code == 200  # the worker is up
+            r = c.get("/sparql", params={"query": f"SELECT * WHERE {{ SERVICE <{url}> {{ ?s ?p ?o }} }}"})
+            assert r.status_code == 503 and "time limit" in r.json()["detail"] and r.headers["retry-after"]
+            assert got  # it did connect: the endpoint is allowed
+            r = c.get("/sparql", params={"query": f"SELECT * WHERE {{ SERVICE <{url}x> {{ ?s ?p ?o }} }}"})
+            assert r.status_code == 400  # not the allowed URL
+            for _ in range(100):  # the replacement worker starts
+                r = c.get("/sparql", params={"query": "ASK { ?s ?p ?o }"})
+                if r.status_code == 200:
+                    break
+            assert r.status_code == 200
+    finally:
+        app.state.query_runner.close()
