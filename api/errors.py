@@ -97,6 +97,12 @@ def install_error_handlers(app: FastAPI) -> None:
     app.add_exception_handler(TwinError, typed)
     app.add_exception_handler(ApiError, typed)
 
+    async def unexpected(_: Request, exc: Exception) -> Response:
+        # A bug, not an input: the traceback goes to the log (Starlette re-raises), the client gets the body.
+        return error_response(500, "InternalError", "unexpected server error; see the server log")
+
+    app.add_exception_handler(Exception, unexpected)
+
     @app.exception_handler(RequestValidationError)
     async def validation_error(_: Request, exc: RequestValidationError) -> Response:
         errors = []

@@ -328,3 +328,20 @@ def test_an_allowed_service_that_hangs_costs_one_deadline(world: World,
             assert r.status_code == 200
     finally:
         app.state.query_runner.close()
+
+
+def test_connections_are_bounded(world: World) -> None:
+    app = create_app(world, token=TOKEN, isolation="thread")
+    with Server(app, Limits(max_connections=3)) as s:
+        held = [socket.create_connection(("127.0.0.1", s.port)) for _ in range(3)]
+        time.sleep(0.2)
+        extra = socket.create_connection(("127.0.0.1", s.port))
+        extra.settimeout(5)
+        answer = extra.recv(1000)
+        assert answer.startswith(b"HTTP/1.1 503") and b'"error":"ServiceUnavailable"' in answer
+        for h in held:
+            h.close()
+        extra.close()
+        time.sleep(0.2)
+        with httpx.Client(base_url=s.url) as c:
+            assert c.get("/health").status_code == 200
