@@ -22,6 +22,7 @@ from pathlib import Path
 from starlette.requests import Request
 
 from .errors import ApiError
+from .limits import send_error
 
 RIGHTS = ("read", "write")
 
@@ -148,8 +149,6 @@ class HostCheck:
         if scope["type"] == "http" and "*" not in self.allowed:
             host = next((v.decode("latin-1") for k, v in scope.get("headers", ()) if k == b"host"), "")
             if _hostname(host) not in self.allowed:
-                from .limits import send_error
-
                 await send_error(send, 421, "MisdirectedRequest",
                                  f"Host {host!r} is not a name of this server (allowed: {', '.join(sorted(self.allowed))}); "
                                  "start it with --allow-host NAME to add one")
