@@ -28,6 +28,14 @@ from .sparql_protocol import (FORM, GRAPH_TYPES, RESULT_TYPES, NotAcceptable, Op
 _ONTOLOGY = [codec.ONTOLOGY_GRAPH, codec.INFERRED_GRAPH]
 
 
+async def _guard(text: str, limits: QueryLimits) -> None:
+    """`sparql_guard.check`, off the event loop for long texts (lexing 1 MiB takes most of a second)."""
+    if len(text) > 10_000:
+        await asyncio.to_thread(sparql_guard.check, text, limits)
+    else:
+        sparql_guard.check(text, limits)
+
+
 def _prefixed(sparql: str) -> str:
     return PREFIXES + sparql if "PREFIX :" not in sparql else sparql
 
@@ -88,7 +96,7 @@ def install_sparql(app: FastAPI, world: World, runner: QueryRunner, auth: Auth, 
         try:
             who = auth.reader(request)
             op = await _operation(request, "query")
-            sparql_guard.check(op.text, limits)
+            await _guard(op.text, limits)
             ds = confine(who, op.text, query_dataset(op))
             body, media = await runner.run(_job(world, op.text, ds, request.headers.get("accept")))
         except ProtocolError as exc:
@@ -156,7 +164,7 @@ def install_sparql(app: FastAPI, world: World, runner: QueryRunner, auth: Auth, 
             op = await _operation(request, "update")
             target = update_target(op, default_home)
             auth.require(request, "write", target)
-            sparql_guard.check(op.text, limits)
+            await _guard(op.text, limits)
             async with update_lock:
                 changed = await asyncio.get_running_loop().run_in_executor(None, _update, world, op.text, target)
         except ProtocolError as exc:

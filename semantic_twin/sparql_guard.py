@@ -75,19 +75,25 @@ def iris(sparql: str) -> list[str]:
 
 
 def check(sparql: str, limits: QueryLimits) -> None:
-    """Refuse (RefusedQueryError) text deeper or longer than `limits`, or naming a SERVICE / LOAD it does not allow."""
-    depth = max_depth = operators = 0
-    toks = list(tokens(sparql))
-    for i, t in enumerate(toks):
+    """Refuse (RefusedQueryError) text deeper or longer than `limits`, or naming a SERVICE / LOAD it does not allow.
+
+    One lazy pass: a refusal comes as soon as the limit is crossed, not after lexing the whole text.
+    """
+    depth = operators = 0
+    remote: str | None = None  # SERVICE or LOAD seen: the next token (after SILENT) must be an allowed IRI
+    for t in tokens(sparql):
+        if remote is not None:
+            if t.kind == "word" and t.text.upper() == "SILENT":
+                continue
+            _check_remote(remote, t, limits)
+            remote = None
         if t.kind == "op":
             if t.text in _OPEN:
                 depth += 1
-                if depth > max_depth:
-                    max_depth = depth
-                    if depth > limits.max_depth:
-                        raise RefusedQueryError(
-                            f"the query nests brackets more than {limits.max_depth} deep (the nesting-depth limit, "
-                            "--sparql-max-depth); flatten it")
+                if depth > limits.max_depth:
+                    raise RefusedQueryError(
+                        f"the query nests brackets more than {limits.max_depth} deep (the nesting-depth limit, "
+                        "--sparql-max-depth); flatten it")
             elif t.text in _CLOSE:
                 depth = max(0, depth - 1)
             elif t.text in _CHAIN_OPS:
@@ -97,18 +103,17 @@ def check(sparql: str, limits: QueryLimits) -> None:
             if word in _CHAIN_WORDS:
                 operators += 1
             elif word in ("SERVICE", "LOAD"):
-                _check_remote(word, toks[i + 1:i + 3], limits)
+                remote = word
         if operators > limits.max_operators:
             raise RefusedQueryError(
                 f"the query chains more than {limits.max_operators} operators (UNION, OPTIONAL, MINUS, ||, &&, "
                 "path and arithmetic operators; the operator limit, --sparql-max-operators); split it")
+    if remote is not None:
+        _check_remote(remote, None, limits)
 
 
-def _check_remote(word: str, following: list[Token], limits: QueryLimits) -> None:
+def _check_remote(what: str, target: Token | None, limits: QueryLimits) -> None:
     """SERVICE / LOAD must name an allowed endpoint as a full IRI (never a variable or a prefixed name)."""
-    rest = [t for t in following if not (t.kind == "word" and t.text.upper() == "SILENT")]
-    target = rest[0] if rest else None
-    what = "SERVICE" if word == "SERVICE" else "LOAD"
     if target is None or target.kind != "iri":
         raise RefusedQueryError(f"{what} must name its endpoint as a full <IRI> on this server's allow list "
                                 "(--sparql-service-allow); it names none")
