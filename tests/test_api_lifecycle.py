@@ -4,6 +4,7 @@ loses no acknowledged write. `--soak` runs the kill loop for longer."""
 from __future__ import annotations
 
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -31,13 +32,30 @@ def serve(data: Path) -> tuple[subprocess.Popen, str]:
     return proc, url
 
 
+@pytest.fixture(scope="module")
+def template(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A data directory served once (ontology classified, paper lab loaded) and stopped cleanly."""
+    data = tmp_path_factory.mktemp("lifecycle-template") / "data"
+    proc, _ = serve(data)
+    proc.terminate()
+    assert proc.wait(30) == 0
+    return data
+
+
+@pytest.fixture()
+def data(template: Path, tmp_path: Path) -> Path:
+    """A copy of the template: each test starts from a served-once directory, without the first start's cost."""
+    shutil.copytree(template, tmp_path / "data")
+    return tmp_path / "data"
+
+
 def _cup(oid: str, x: float) -> dict:
     return {"id": oid, "class": "Cup", "pose": {"x": x, "y": -3.3, "z": 0.75}, "size": {"x": 0.05, "y": 0.05, "z": 0.1}}
 
 
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
-def test_signal_drains_and_closes_the_world(tmp_path: Path, sig: signal.Signals) -> None:
-    data = tmp_path / "data"
+def test_signal_drains_and_closes_the_world(data: Path, sig: signal.Signals) -> None:
+    (data / "snapshots" / "paper_lab.pickle").unlink()
     proc, url = serve(data)
     assert httpx.post(url + "/objects", json=_cup("c1", 3.0), headers=AUTH).status_code == 201
     # an in-flight request when the signal arrives is answered, not cut off
@@ -97,9 +115,8 @@ def _writes_until_killed(proc: subprocess.Popen, url: str, round_no: int, writer
     return acked
 
 
-def test_sigkill_mid_stream_loses_no_acknowledged_write(tmp_path: Path, request: pytest.FixtureRequest) -> None:
+def test_sigkill_mid_stream_loses_no_acknowledged_write(data: Path, request: pytest.FixtureRequest) -> None:
     rounds = 30 if request.config.getoption("--soak") else 3
-    data = tmp_path / "data"
     acked: set[str] = set()
     proc, url = serve(data)
     for n in range(rounds):
