@@ -20,13 +20,16 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
-import multiprocessing as mp
 import queue
+import socket
+import subprocess
+import sys
 import threading
 import time
 from collections.abc import Callable
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
+from multiprocessing.connection import Connection
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -203,19 +206,25 @@ class ThreadRunner:
 
 # --- processes ---------------------------------------------------------------------------------
 class _Worker:
-    """One worker process and the parent's end of its pipe."""
+    """One worker process (`python -m api.query_worker`) and the parent's end of its socket pair.
 
-    def __init__(self, ctx: Any, path: str) -> None:
-        from . import query_worker
+    Started as a plain subprocess rather than by multiprocessing's spawn, which would re-import the
+    server's main module in the worker (and run it, if it is a script without a main guard).
+    """
 
-        self.conn, child = ctx.Pipe()
-        self.proc = ctx.Process(target=query_worker.main, args=(child, path), daemon=True, name="sparql-worker")
-        self.proc.start()
-        child.close()
+    def __init__(self, path: str) -> None:
+        parent, child = socket.socketpair()
+        try:
+            # -P: the working directory must not shadow the installed `api` package (bench/api.py would)
+            self.proc = subprocess.Popen([sys.executable, "-P", "-m", "api.query_worker", path, str(child.fileno())],
+                                         pass_fds=[child.fileno()], stdin=subprocess.DEVNULL)
+        finally:
+            child.close()
+        self.conn = Connection(parent.detach())
 
     def kill(self) -> None:
         self.proc.kill()
-        self.proc.join(5)
+        self.proc.wait(5)
         self.conn.close()
 
 
@@ -232,7 +241,6 @@ class ProcessRunner:
                  max_result_bytes: int = MAX_RESULT_BYTES, max_worker_rss: int = MAX_WORKER_RSS) -> None:
         self.world, self.timeout_s, self.path = world, timeout_s, str(store_path)
         self.workers, self.max_result_bytes, self.max_worker_rss = workers, max_result_bytes, max_worker_rss
-        self._ctx = mp.get_context("spawn")  # a fork would copy the server's threads and RocksDB handles
         self._idle: queue.Queue[_Worker] = queue.Queue()
         self._closed = False
         self._all: set[_Worker] = set()  # idle and busy: close() stops every one
@@ -247,7 +255,7 @@ class ProcessRunner:
         with self._lock:
             if self._closed:
                 return
-            worker = _Worker(self._ctx, self.path)
+            worker = _Worker(self.path)
             self._all.add(worker)
         self._idle.put(worker)
 

@@ -8,6 +8,7 @@ back to the system with it.
 from __future__ import annotations
 
 import os
+import sys
 from multiprocessing.connection import Connection
 from typing import Any
 
@@ -87,6 +88,10 @@ def main(conn: Connection, path: str) -> None:
                 continue
             generation = job["generation"]
         conn.send((*answer(store, job), rss_bytes()))
+
+
+if __name__ == "__main__":  # python -m api.query_worker STORE_PATH FD (started by api.query_runner)
+    main(Connection(int(sys.argv[2])), sys.argv[1])
 
 
 __all__ = ["answer", "main", "rss_bytes"]
