@@ -8,7 +8,7 @@ scoped to some homes queries only those homes (and the ontology): naming another
 from __future__ import annotations
 
 import asyncio
-from typing import Any, Optional
+from typing import Optional
 
 from fastapi import APIRouter, FastAPI, Query, Request
 from fastapi.responses import Response
@@ -21,6 +21,7 @@ from semantic_twin.world import PREFIXES, World
 
 from .auth import Auth, Principal
 from .errors import ApiError, error_response, error_responses, exception_response
+from .objects import json_response
 from .query_runner import QueryJob, QueryRunner
 from .sparql_protocol import (FORM, GRAPH_TYPES, RESULT_TYPES, NotAcceptable, Operation, ProtocolError,
                               QueryDataset, parse_operation, query_dataset, update_target)
@@ -171,7 +172,7 @@ def install_sparql(app: FastAPI, world: World, runner: QueryRunner, auth: Auth, 
             return error_response(exc.status, exc.error, exc.detail)
         except (TwinError, ApiError) as exc:
             return exception_response(exc)
-        return Response(_json({"home": target, "changed": changed}), media_type="application/json")
+        return json_response({"home": target, "changed": changed})
 
     app.include_router(router)
     # The hot path: a plain Starlette route placed before the documented FastAPI routes, so that
@@ -186,12 +187,6 @@ def _update(world: World, text: str, home: str) -> list[str]:
     except RuntimeError as exc:
         # pyoxigraph's evaluation errors (DROP GRAPH of a missing graph, a failing operation in a sequence)
         raise InvalidQueryError(f"SPARQL update failed: {exc}") from None
-
-
-def _json(data: Any) -> bytes:
-    import json
-
-    return json.dumps(data, separators=(",", ":")).encode()
 
 
 __all__ = ["confine", "install_sparql"]
