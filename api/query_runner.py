@@ -271,10 +271,7 @@ class ProcessRunner:
         except queue.Empty:
             raise QueryTimeoutError(f"all {self.workers} query workers stayed busy for the {self.timeout_s:g} s "
                                     "time limit; retry later") from None
-        # Read under the write lock: the store bumps its generation before a write lands, so a
-        # generation read mid-write could make a worker keep a view that misses that write.
-        with self.world.store.write_lock:
-            generation = getattr(self.world.store, "generation", 0)
+        generation = self._generation()
         try:
             worker.conn.send({"sparql": job.sparql, "default_graph": job.default_graph,
                               "named_graphs": job.named_graphs, "accept": job.accept,
@@ -301,6 +298,21 @@ class ProcessRunner:
         if status == "ok":
             return a, b
         raise _ERRORS.get(a, StoreError)(b)
+
+    def _generation(self) -> tuple[int, bool]:
+        """The store's write generation, and whether it is settled (no write in progress).
+
+        The store bumps its generation before a write lands, so a view opened mid-write may miss it:
+        such a view is keyed as unsettled, and the settled key that follows makes the worker reopen.
+        Never waits for the write lock, so a long write cannot stall the queries.
+        """
+        lock = self.world.store.write_lock
+        settled = lock.acquire(blocking=False)
+        try:
+            return getattr(self.world.store, "generation", 0), settled
+        finally:
+            if settled:
+                lock.release()
 
     async def run(self, job: QueryJob) -> tuple[bytes, str]:
         deadline = time.monotonic() + self.timeout_s

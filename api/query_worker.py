@@ -72,7 +72,7 @@ def answer(store: ox.Store, job: dict[str, Any]) -> tuple[str, Any, Any]:
 
 
 def main(conn: Connection, path: str) -> None:
-    """Serve jobs until the pipe closes; reopen the store whenever the writer's generation moved on."""
+    """Serve jobs until the pipe closes; reopen the store whenever the writer's generation key changed."""
     store, generation = None, None
     while True:
         try:

@@ -345,3 +345,14 @@ def test_connections_are_bounded(world: World) -> None:
         time.sleep(0.2)
         with httpx.Client(base_url=s.url) as c:
             assert c.get("/health").status_code == 200
+
+
+def test_worker_processes_see_every_acknowledged_write(client: httpx.Client) -> None:
+    ask = "ASK { GRAPH ?g { <https://w3id.org/semantic-twin/home/paper_lab/seen_cup> ?p ?o } }"
+    cup = {"id": "seen_cup", "class": "Cup", "pose": {"x": 3.0, "y": -3.3, "z": 0.75},
+           "size": {"x": 0.08, "y": 0.08, "z": 0.1}}
+    for _ in range(3):  # more rounds than workers: each worker's view must follow
+        assert client.post("/objects", json=cup, headers=AUTH).status_code == 201
+        assert client.get("/sparql", params={"query": ask}).json()["boolean"] is True
+        assert client.delete("/objects/seen_cup", headers=AUTH).status_code == 204
+        assert client.get("/sparql", params={"query": ask}).json()["boolean"] is False
