@@ -86,11 +86,12 @@ def objects_router(world: World, auth: Auth, *, default_home: str) -> APIRouter:
         name = fn.__name__
         deps = [deps, Depends(json_body)] if method in ("POST", "PATCH") else [deps]
         code = str(kw.get("status_code", 200))
+        extra = kw.pop("openapi_extra", {})
 
         def linked(suffix: str, home: dict[str, str]) -> dict[str, Any]:
             if not links:
-                return {}
-            return {"openapi_extra": {**kw.pop("openapi_extra", {}), "responses": {code: {"links": {
+                return {"openapi_extra": extra} if extra else {}
+            return {"openapi_extra": {**extra, "responses": {code: {"links": {
                 op: {"operationId": op + suffix, "parameters": {**home, "oid": "$response.body#/id"}}
                 for op in links}}}}}
 
