@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from collections import defaultdict
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -221,8 +222,8 @@ def decode_home(home: str, triples: list[ox.Triple], onto: Ontology, *, source: 
     return out
 
 
-def decode_object(home: str, oid: str, ts: list[ox.Triple], onto: Ontology,
-                   rooms: dict[str, Room]) -> tuple[TwinObject, frozenset[Fact]]:
+def decode_object(home: str, oid: str, ts: list[ox.Triple], onto: Ontology, rooms: dict[str, Room],
+                   previous: Mapping[str, Any] | None = None) -> tuple[TwinObject, frozenset[Fact]]:
     """Validate one object's triples into a TwinObject plus the facts the model does not interpret."""
     check_id(oid)
     types: set[str] = set()
@@ -280,7 +281,7 @@ def decode_object(home: str, oid: str, ts: list[ox.Triple], onto: Ontology,
                 material=material, room=room, label=values.pop("label", None))
     for name in list(values):
         extra.add((f"<{H}{name}>", _nt_value(values.pop(name))))
-    return spec_to_object(spec, onto, rooms), frozenset(extra)
+    return spec_to_object(spec, onto, rooms, previous), frozenset(extra)
 
 
 def _nt_value(v: Any) -> str:
@@ -293,13 +294,35 @@ def _nt_value(v: Any) -> str:
     return _literal(str(v))
 
 
-def spec_to_object(spec: dict[str, Any], onto: Ontology, rooms: dict[str, Room]) -> TwinObject:
-    """Validate a plain description of an object (id, cls, pose, size, state, …) into a TwinObject."""
+def reconcile_openness(state: dict[str, Any], previous: Mapping[str, Any] | None) -> dict[str, Any]:
+    """`state` with isOpen and openness agreeing (open exactly when openness > 0).
+
+    Where they disagree and only one of them differs from `previous`, that one wins and the other
+    follows (closing sets openness 0, opening a closed one sets it 1); otherwise they contradict.
+    """
+    if "isOpen" not in state or "openness" not in state or state["isOpen"] == (state["openness"] > 0):
+        return state
+    prev = previous or {}
+    if prev.get("openness") == state["openness"] and prev.get("isOpen") != state["isOpen"]:
+        return {**state, "openness": 1.0 if state["isOpen"] else 0.0}
+    if prev.get("isOpen") == state["isOpen"] and prev.get("openness") != state["openness"]:
+        return {**state, "isOpen": state["openness"] > 0}
+    raise InvalidStateError(f"isOpen {str(state['isOpen']).lower()} contradicts openness {state['openness']}: "
+                            "an object is open exactly when its openness is above 0")
+
+
+def spec_to_object(spec: dict[str, Any], onto: Ontology, rooms: dict[str, Room],
+                   previous: Mapping[str, Any] | None = None) -> TwinObject:
+    """Validate a plain description of an object (id, cls, pose, size, state, …) into a TwinObject.
+
+    `previous` is the object's state before this change, if it had one (see `reconcile_openness`).
+    """
     oid = check_id(spec["id"])
     cls = onto.check_class(spec["cls"])
     pose = spec["pose"] if isinstance(spec["pose"], Pose) else Pose(**spec["pose"])
     size = spec["size"] if isinstance(spec["size"], Size) else Size(**spec["size"])
     state = {k: onto.check_state(cls, k, v) for k, v in (spec.get("state") or {}).items()}
+    state = reconcile_openness(state, previous)
     material = spec.get("material")
     if material is not None:
         material = onto.check_material(material)

@@ -61,3 +61,7 @@ class QueryTimeoutError(TwinError):
 
 class StoreError(TwinError):
     """The backing triple store failed (e.g. the remote SPARQL server is unreachable)."""
+
+
+class WriteConflictError(StoreError):
+    """Another writer changed the graph between reading it and writing to it; nothing was written."""

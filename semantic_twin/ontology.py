@@ -154,11 +154,15 @@ class Ontology:
 
     def check_state(self, cls: str, name: str, value: object) -> StateValue:
         """Validate one state of an object of class `cls`; return the normalised value."""
+        if name in self.state_domains and not self.is_a(cls, self.state_domains[name]):
+            domain = self.state_domains[name]
+            raise InvalidStateError(f"state {name!r} needs a {domain}; a {cls} is not {domain}")
+        return self.check_state_value(name, value)
+
+    def check_state_value(self, name: str, value: object) -> StateValue:
+        """Validate a value of the state `name` (of any class); return the normalised value."""
         if name not in STATE_NAMES:
             raise InvalidStateError(f"unknown state {name!r}; known states: {', '.join(STATE_NAMES)}")
-        domain = self.state_domains[name]
-        if not self.is_a(cls, domain):
-            raise InvalidStateError(f"state {name!r} needs a {domain}; a {cls} is not {domain}")
         if name in BOOLEAN_STATES:
             if not isinstance(value, bool):
                 raise InvalidStateError(f"state {name!r} takes true or false, not {value!r}")

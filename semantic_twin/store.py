@@ -5,20 +5,51 @@ from __future__ import annotations
 import contextlib
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
+from contextlib import AbstractContextManager
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Protocol, Union
+from typing import Any, Protocol, Union
 
 import httpx
 import pyoxigraph as ox
 
-from .errors import InvalidQueryError, QueryTimeoutError, StoreError
+from .errors import InvalidQueryError, QueryTimeoutError, StoreError, WriteConflictError
 
 QueryResult = Union[ox.QuerySolutions, ox.QueryBoolean, list[ox.Triple], ox.QueryTriples]
 
 
+@dataclass(frozen=True)
+class Revision:
+    """The fact a conditional write is guarded by: `<subject> <predicate> "old"` becomes `"new"`."""
+
+    subject: str
+    predicate: str
+    old: tuple[str, ...]
+    new: str
+
+    def facts(self, values: Sequence[str]) -> str:
+        """N-Triples text of the revision triples holding `values`."""
+        return " ".join(f'<{self.subject}> <{self.predicate}> "{v}" .' for v in values)
+
+
 class Store(Protocol):
     """What the world model needs from a triple store; every method is one transaction."""
+
+    @property
+    def write_lock(self) -> AbstractContextManager[Any]:
+        """Held around a read-modify-write sequence so this process's writers do not interleave."""
+        ...
+
+    @property
+    def generation(self) -> int | None:
+        """A counter of the writes made through this object, or None when other processes may write too."""
+        ...
+
+    @property
+    def snapshot_dir(self) -> Path | None:
+        """Where image snapshots may be kept beside the store (None: nowhere)."""
+        ...
 
     def query(self, sparql: str, *, default_graph: list[str] | None = None,
               named_graphs: list[str] | None = None, union_default_graph: bool = False) -> QueryResult: ...
@@ -29,9 +60,33 @@ class Store(Protocol):
         """The values of one (subject, predicate) in a graph, sorted."""
         ...
 
+    def triples(self, graph: str) -> list[ox.Triple]:
+        """Every triple of one graph."""
+        ...
+
     def load(self, data: bytes, fmt: ox.RdfFormat, graph: str, *, atomic: bool = True) -> None: ...
 
+    def commit(self, graph: str, revision: Revision, deletes: Sequence[str], inserts: Sequence[str]) -> bool:
+        """Delete and insert N-Triples facts in `graph` only if its revision is still `revision.old`.
+
+        True: the write landed and the graph is at `revision.new`. False: it landed, but another writer
+        wrote too (re-read the graph). Raises `WriteConflictError` when it did not land.
+        """
+        ...
+
+    def time_limit(self, seconds: float) -> AbstractContextManager[None]:
+        """Requests made by this thread inside the block give up after `seconds` where the store can."""
+        ...
+
     def close(self) -> None: ...
+
+
+def conditional_update(graph: str, revision: Revision, deletes: Sequence[str], inserts: Sequence[str]) -> str:
+    """One DELETE/INSERT … WHERE that applies only if the graph's revision is still `revision.old`."""
+    old = revision.facts(revision.old)
+    return (f"DELETE {{ GRAPH <{graph}> {{ {old} {' '.join(deletes)} }} }}\n"
+            f"INSERT {{ GRAPH <{graph}> {{ {revision.facts([revision.new])} {' '.join(inserts)} }} }}\n"
+            f"WHERE {{ GRAPH <{graph}> {{ {old} }} }}")
 
 
 def _graphs(iris: list[str] | None) -> list[ox.NamedNode] | None:
@@ -43,6 +98,7 @@ class EmbeddedStore:
 
     def __init__(self, path: Path | None = None) -> None:
         self.path = Path(path) if path is not None else None
+        self.snapshot_dir = self.path.parent / "snapshots" if self.path is not None else None
         try:
             if self.path is not None:
                 self.path.mkdir(parents=True, exist_ok=True)
@@ -98,9 +154,17 @@ class EmbeddedStore:
         return sorted(q.object.value for q in self._store.quads_for_pattern(
             ox.NamedNode(subject), ox.NamedNode(predicate), None, ox.NamedNode(graph)))
 
-    def quads(self, graph: str) -> list[ox.Quad]:
-        """Every quad of one graph (fast path for rebuilding caches)."""
-        return list(self._store.quads_for_pattern(None, None, None, ox.NamedNode(graph)))
+    def triples(self, graph: str) -> list[ox.Triple]:
+        return [ox.Triple(q.subject, q.predicate, q.object)
+                for q in self._store.quads_for_pattern(None, None, None, ox.NamedNode(graph))]
+
+    def commit(self, graph: str, revision: Revision, deletes: Sequence[str], inserts: Sequence[str]) -> bool:
+        # Every write to the RocksDB directory goes through this object under `write_lock`: the guard holds.
+        self.update(conditional_update(graph, revision, deletes, inserts))
+        return True
+
+    def time_limit(self, seconds: float) -> AbstractContextManager[None]:
+        return contextlib.nullcontext()  # pyoxigraph cannot interrupt a running query
 
     def close(self) -> None:
         self._store.flush()
@@ -119,11 +183,12 @@ class RemoteStore:
         self.store_url = base + store_path
         self._http = httpx.Client(timeout=timeout_s)
         self.write_lock = threading.RLock()
+        self.generation = None  # other processes write to the server too
+        self.snapshot_dir = None
         self._limits = threading.local()
 
     @contextlib.contextmanager
     def time_limit(self, seconds: float) -> Iterator[None]:
-        """Requests made by this thread inside the block time out after `seconds` (e.g. an API query deadline)."""
         before = getattr(self._limits, "timeout", None)
         self._limits.timeout = max(0.001, seconds)
         try:
@@ -192,6 +257,26 @@ class RemoteStore:
     def load(self, data: bytes, fmt: ox.RdfFormat, graph: str, *, atomic: bool = True) -> None:
         self._post(self.store_url, params={"graph": graph}, content=data,
                    headers={"Content-Type": fmt.media_type})
+
+    def triples(self, graph: str) -> list[ox.Triple]:
+        return list(self.query(f"CONSTRUCT {{ ?s ?p ?o }} WHERE {{ GRAPH <{graph}> {{ ?s ?p ?o }} }}"))  # type: ignore[arg-type]
+
+    def commit(self, graph: str, revision: Revision, deletes: Sequence[str], inserts: Sequence[str]) -> bool:
+        self.update(conditional_update(graph, revision, deletes, inserts))
+        # A server need not serialise conditional updates (oxigraph serve does not): check what
+        # happened instead of assuming it.
+        current = self.values(revision.subject, revision.predicate, graph)
+        if current == [revision.new]:
+            return True
+        if revision.new in current or self._landed(graph, deletes, inserts):
+            return False
+        raise WriteConflictError(f"graph <{graph}> was changed by another writer meanwhile; nothing was written, retry")
+
+    def _landed(self, graph: str, deletes: Sequence[str], inserts: Sequence[str]) -> bool:
+        """Whether a write's inserted facts are all in the graph and its deleted ones all gone."""
+        if inserts and not self.query(f"ASK {{ GRAPH <{graph}> {{ {' '.join(inserts)} }} }}"):
+            return False
+        return not any(self.query(f"ASK {{ GRAPH <{graph}> {{ {d} }} }}") for d in deletes)
 
     def close(self) -> None:
         self._http.close()

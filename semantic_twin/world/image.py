@@ -1,4 +1,4 @@
-"""The in-process image of one home: its objects, spatial grid and type index, and pending-change overlays."""
+"""The in-process image of one home: its objects, spatial grid and type index, pending-change overlays, its facts."""
 
 from __future__ import annotations
 
@@ -6,10 +6,10 @@ from collections.abc import Iterator, Mapping, MutableMapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from . import codec
-from .codec import Fact, Rooms, object_facts, object_iri
-from .objects import TwinObject
-from .relations import SpatialIndex
+from .. import codec
+from ..codec import Fact, Rooms, object_facts, object_iri
+from ..objects import TwinObject
+from ..relations import SpatialIndex
 
 
 @dataclass
@@ -39,6 +39,10 @@ class HomeState:
                     by_type.setdefault(t, set()).add(oid)
             self._by_type = by_type
         return self._by_type.get(cls, set())
+
+    def reset_type_index(self) -> None:
+        """Forget the type index (every object's types changed); it is rebuilt on next use."""
+        self._by_type = None
 
     def reindex(self, oid: str, old: TwinObject | None, new: TwinObject | None) -> None:
         """Keep the type index in step with one object's change."""
@@ -99,3 +103,35 @@ def home_ntriples(state: HomeState) -> list[str]:
         s = f"<{object_iri(home, o.id)}>"
         lines += [f"{s} {p} {v} ." for p, v in object_facts(home, o, state.extras.get(o.id, frozenset()))]
     return lines
+
+
+def fact_diff(state: HomeState, new: Mapping[str, TwinObject | None],
+              new_extras: Mapping[str, frozenset[Fact]]) -> tuple[list[str], list[str]]:
+    """The N-Triples facts to delete and to insert to turn the image's objects into `new` (None: removed)."""
+    deletes: list[str] = []
+    inserts: list[str] = []
+    for oid, obj in new.items():
+        s = f"<{object_iri(state.id, oid)}>"
+        old = state.objects.get(oid)
+        extra_old = state.extras.get(oid, frozenset())
+        extra_new = new_extras.get(oid, extra_old)
+        before = object_facts(state.id, old, extra_old) if old is not None else frozenset()
+        after = object_facts(state.id, obj, extra_new) if obj is not None else frozenset()
+        deletes += [f"{s} {p} {v} ." for p, v in before - after]
+        inserts += [f"{s} {p} {v} ." for p, v in after - before]
+    return deletes, inserts
+
+
+def apply_to_image(state: HomeState, new: Mapping[str, TwinObject | None],
+                   new_extras: Mapping[str, frozenset[Fact]], revision: str) -> None:
+    """Bring the image to a committed change: objects, extras, type index and revision."""
+    state.revision = revision
+    for oid, obj in new.items():
+        state.reindex(oid, state.objects.get(oid), obj)
+        if obj is None:
+            state.objects.pop(oid, None)
+            state.extras.pop(oid, None)
+        else:
+            state.objects[oid] = obj
+            if oid in new_extras:
+                state.extras[oid] = new_extras[oid]

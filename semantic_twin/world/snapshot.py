@@ -11,6 +11,11 @@ from .image import HomeState
 VERSION = 1
 
 
+def path_of(snapshot_dir: Path | None, home: str) -> Path | None:
+    """Where a home's snapshot lives in `snapshot_dir` (None: snapshots are not kept)."""
+    return None if snapshot_dir is None else snapshot_dir / f"{home}.pickle"
+
+
 def save(path: Path | None, state: HomeState, ontology_hash: str) -> None:
     """Write a home's image atomically (so a restart can skip re-deriving a large home)."""
     if path is None:

@@ -1,0 +1,368 @@
+"""The World: homes of objects kept in a triple store, their derived relations, writes and planning questions."""
+
+from __future__ import annotations
+
+import logging
+import threading
+import uuid
+from collections.abc import Callable, Iterable, Mapping
+from pathlib import Path
+from typing import Any
+
+import pyoxigraph as ox
+
+from .. import codec
+from ..codec import Fact, Room, Rooms, decode_home, home_iri, spec_to_object
+from ..errors import DuplicateHomeError, DuplicateObjectError, TwinError, UnknownHomeError, WriteConflictError
+from ..objects import Pose, Size, TwinObject, check_id
+from ..ontology import H, RDFS, Ontology
+from ..store import EmbeddedStore, QueryResult, Revision, Store, open_store
+from ..thermal import thermal_check
+from . import questions, snapshot
+from .confined_update import confined_changes
+from .derivation import derive_all, derive_changes, restore_index, retype_all
+from .image import HomeState, apply_to_image, fact_diff, home_ntriples
+from .scene import bundled_scene, read_scene
+
+_log = logging.getLogger(__name__)
+PREFIXES = f"PREFIX : <{H}>\nPREFIX rdfs: <{RDFS}>\n"
+
+Listener = Callable[[str, Mapping[str, TwinObject | None]], None]
+
+
+def _with_prefixes(sparql: str) -> str:
+    return PREFIXES + sparql if "PREFIX :" not in sparql else sparql
+
+
+class World:
+    """A store of homes, each a named graph of objects whose types, relations and thermal links stay derived."""
+
+    def __init__(self, store: Store, ontology: Ontology) -> None:
+        self.store = store
+        self.ontology = ontology
+        self._homes: dict[str, HomeState] = {}
+        self._lock = threading.RLock()
+        self._listeners: list[Listener] = []
+        self._sync_ontology()
+
+    def add_listener(self, listener: Listener) -> None:
+        """Call `listener(home, changes)` after every committed write (changes: id → object, None if removed)."""
+        self._listeners.append(listener)
+
+    def remove_listener(self, listener: Listener) -> None:
+        """Stop calling a listener added with `add_listener`."""
+        self._listeners.remove(listener)
+
+    @classmethod
+    def open(cls, data_dir: Path | None = None, *, store_url: str | None = None,
+             ontology: Ontology | None = None) -> World:
+        """The world in the embedded store at `data_dir` (memory if None) or the remote store at `store_url`."""
+        cache = Path(data_dir) / "cache" if data_dir is not None else None
+        onto = ontology or Ontology.bundled(cache_dir=cache)
+        return cls(open_store(Path(data_dir) / "store" if data_dir is not None else None, store_url), onto)
+
+    def close(self) -> None:
+        """Write image snapshots of the cached homes (where the store keeps them), then close the store."""
+        for state in list(self._homes.values()):
+            snapshot.save(snapshot.path_of(self.store.snapshot_dir, state.id), state, self.ontology.content_hash)
+        self.store.close()
+
+    def _sync_ontology(self) -> None:
+        """Put this ontology (asserted and inferred) in the store unless it is there; re-type homes written under another."""
+        onto = self.ontology
+        marker = f'<{codec.ONTOLOGY_GRAPH}> <{codec.TWIN}contentHash> "{onto.content_hash}"'
+        if self.store.query(f"ASK {{ GRAPH <{codec.ONTOLOGY_GRAPH}> {{ {marker} }} }}"):
+            return
+        inferred = [f"<{H}{c}> <{RDFS}subClassOf> <{H}{a}> ."
+                    for c, ancestors in sorted(onto.ancestors.items()) for a in sorted(ancestors)]
+        with self.store.write_lock:
+            self.store.update(f"DROP SILENT GRAPH <{codec.ONTOLOGY_GRAPH}> ; DROP SILENT GRAPH <{codec.INFERRED_GRAPH}>")
+            self.store.load(ox.serialize(onto.triples, format=ox.RdfFormat.N_TRIPLES),
+                            ox.RdfFormat.N_TRIPLES, codec.ONTOLOGY_GRAPH)
+            self.store.load("\n".join(inferred).encode(), ox.RdfFormat.N_TRIPLES, codec.INFERRED_GRAPH)
+            for home in self.homes():
+                state = self._read_home(home)
+                retype_all(onto, state)
+                g = home_iri(home)
+                lines = home_ntriples(state) + [f'<{g}> <{codec.REVISION}> "{uuid.uuid4().hex}" .']
+                self.store.update(f"DROP SILENT GRAPH <{g}>")
+                self.store.load("\n".join(lines).encode(), ox.RdfFormat.N_TRIPLES, g)
+            self.store.update(f"INSERT DATA {{ GRAPH <{codec.ONTOLOGY_GRAPH}> {{ {marker} }} }}")
+
+    # --- homes ---------------------------------------------------------------------------------
+    def homes(self) -> list[str]:
+        """Ids of every home in the store."""
+        rows = self.store.query(f"SELECT ?g WHERE {{ GRAPH ?g {{ ?g a <{H}Home> ; <{codec.REVISION}> ?r }} }}")
+        return sorted(r["g"].value[len(codec.HOME_NS):] for r in rows if r["g"].value.startswith(codec.HOME_NS))
+
+    def create_home(self, home: str, *, label: str | None = None, rooms: Iterable[Room] = ()) -> None:
+        """Create an empty home with its rooms."""
+        check_id(home, "home id")
+        self._write_new_home(home, label, Rooms({check_id(r.id, "room id"): r for r in rooms}), {}, {})
+
+    def load_scene(self, source: Path | bytes, *, home: str | None = None, fmt: ox.RdfFormat | None = None) -> str:
+        """Load a scene file (one home) into a new home graph; return the home id."""
+        home, triples, name = read_scene(source, home, fmt)
+        decoded = decode_home(home, triples, self.ontology, source=name)
+        self._write_new_home(home, decoded.label, decoded.rooms, decoded.objects, decoded.extras)
+        return home
+
+    def load_bundled_scene(self, name: str = "paper_lab") -> str:
+        """Load one of the scenes shipped with the package."""
+        return self.load_scene(bundled_scene(name), fmt=ox.RdfFormat.TURTLE)
+
+    def add_many(self, home: str, specs: Iterable[Mapping[str, Any]]) -> int:
+        """Add many objects to an empty home in one load (bulk import); return how many."""
+        state = self._home(home)
+        objects = {}
+        for spec in specs:
+            o = spec_to_object(dict(spec), self.ontology, state.rooms)
+            if o.id in objects or o.id in state.objects:
+                raise DuplicateObjectError(f"object {o.id!r} already exists in home {home!r}")
+            objects[o.id] = o
+        with self._lock, self.store.write_lock:
+            if state.objects:
+                raise TwinError("add_many loads into an empty home; use add() for a populated one")
+            self._write_new_home(home, state.label, state.rooms, objects, {}, replace=True)
+        return len(objects)
+
+    def drop_home(self, home: str) -> None:
+        """Delete a home and everything in it."""
+        with self._lock, self.store.write_lock:
+            self._home(home)
+            self.store.update(f"DROP GRAPH <{home_iri(home)}>")
+            self._homes.pop(home, None)
+
+    def _write_new_home(self, home: str, label: str | None, rooms: dict[str, Room],
+                        objects: dict[str, TwinObject], extras: dict[str, frozenset[Fact]],
+                        replace: bool = False) -> None:
+        with self._lock, self.store.write_lock:
+            if not replace and home in self.homes():
+                raise DuplicateHomeError(f"home {home!r} already exists")
+            state = HomeState(home, label, uuid.uuid4().hex, rooms if isinstance(rooms, Rooms) else Rooms(rooms),
+                              {}, dict(extras))
+            derive_all(self.ontology, state, objects)
+            g = home_iri(home)
+            # Leftovers of an interrupted load (no revision triple) are dropped first; the bulk
+            # loader is safe here because the home only counts as present once its revision lands.
+            self.store.update(f"DROP SILENT GRAPH <{g}>")
+            self.store.load("\n".join(home_ntriples(state)).encode(), ox.RdfFormat.N_TRIPLES, g, atomic=False)
+            # The revision triple is written last: a home without one is an interrupted load.
+            self.store.update(f'INSERT DATA {{ GRAPH <{g}> {{ <{g}> <{codec.REVISION}> "{state.revision}" }} }}')
+            self._homes[home] = state
+
+    # --- the image cache -----------------------------------------------------------------------
+    def _home(self, home: str) -> HomeState:
+        """The current image of a home, reloaded if another writer changed the store."""
+        state = self._homes.get(home) if isinstance(home, str) else None
+        generation = self.store.generation
+        if state is not None and generation is not None and state.seen_generation == generation:
+            return state  # nothing written through this store since the image was last validated
+        try:
+            check_id(home, "home id")
+        except TwinError:
+            raise UnknownHomeError(f"unknown home {home!r}") from None
+        g = home_iri(home)
+        revision = "|".join(self.store.values(g, codec.REVISION, g)) or None
+        if revision is None:
+            self._homes.pop(home, None)
+            raise UnknownHomeError(f"unknown home {home!r}; homes: {', '.join(self.homes()) or 'none'}")
+        state = self._homes.get(home)
+        if state is None or state.revision != revision:
+            with self._lock:
+                path = snapshot.path_of(self.store.snapshot_dir, home)
+                cached = snapshot.load(path, revision, self.ontology.content_hash) if state is None else None
+                state = cached or self._read_home(home)
+                self._homes[home] = state
+        state.seen_generation = generation
+        return state
+
+    def _read_home(self, home: str) -> HomeState:
+        g = home_iri(home)
+        decoded = decode_home(home, self.store.triples(g), self.ontology, source=f"graph <{g}>")
+        state = HomeState(home, decoded.label, decoded.revision or "", decoded.rooms, {}, decoded.extras)
+        derive_all(self.ontology, state, decoded.objects)
+        return state
+
+    # --- writes --------------------------------------------------------------------------------
+    def _apply(self, st: HomeState, targets: Mapping[str, TwinObject | None],
+               new_extras: Mapping[str, frozenset[Fact]] | None = None) -> dict[str, TwinObject | None]:
+        """Derive the consequences of changing some objects, commit them as one write, return the changes."""
+        changes, undo = derive_changes(self.ontology, st, targets)
+        new_extras = new_extras or {}
+        deletes, inserts = fact_diff(st, changes, new_extras)
+        g = home_iri(st.id)
+        revision = Revision(g, codec.REVISION, tuple(st.revision.split("|")), uuid.uuid4().hex)
+        try:
+            current = self.store.commit(g, revision, deletes, inserts)
+        except BaseException as exc:
+            restore_index(st, undo)  # the store refused the write: nothing changed
+            if isinstance(exc, WriteConflictError):
+                self._homes.pop(st.id, None)
+            raise
+        if not current:
+            self._homes.pop(st.id, None)  # landed beside another writer's change: reload on the next read
+        apply_to_image(st, changes, new_extras, revision.new)
+        st.seen_generation = self.store.generation
+        for listener in list(self._listeners):
+            try:
+                listener(st.id, changes)
+            except Exception:  # the write is committed; a failing observer must not make it look lost
+                _log.exception("world listener %r failed", listener)
+        return changes
+
+    def add(self, home: str, *, id: str, cls: str, pose: Pose | Mapping[str, float], size: Size | Mapping[str, float],
+            state: Mapping[str, Any] | None = None, mass_kg: float | None = None, material: str | None = None,
+            room: str | None = None, label: str | None = None) -> TwinObject:
+        """Add one object; its types, relations and thermal links are derived."""
+        with self._lock, self.store.write_lock:
+            st = self._home(home)
+            spec = dict(id=id, cls=cls, pose=pose, size=size, state=state, mass_kg=mass_kg, material=material,
+                        room=room, label=label)
+            obj = spec_to_object(spec, self.ontology, st.rooms)
+            if obj.id in st.objects or obj.id in st.rooms:
+                raise DuplicateObjectError(f"object {obj.id!r} already exists in home {home!r}")
+            return self._apply(st, {obj.id: obj})[obj.id]  # type: ignore[return-value]
+
+    def update(self, home: str, oid: str, *, pose: Pose | Mapping[str, float] | None = None,
+               size: Size | Mapping[str, float] | None = None, state: Mapping[str, Any] | None = None,
+               mass_kg: float | None = None, material: str | None = None, label: str | None = None,
+               room: str | None = None) -> TwinObject:
+        """Change an object's pose (coordinates not given are kept), size, states (merged), mass, material, label or room."""
+        with self._lock, self.store.write_lock:
+            st = self._home(home)
+            old = questions.get(st, oid)
+            if pose is not None and not isinstance(pose, Pose):
+                pose = {"x": old.pose.x, "y": old.pose.y, "z": old.pose.z, "yaw": old.pose.yaw, **pose}
+            if size is not None and not isinstance(size, Size):
+                size = {"x": old.size.x, "y": old.size.y, "z": old.size.z, **size}
+            spec = dict(
+                id=oid, cls=old.cls,
+                pose=pose if pose is not None else old.pose,
+                size=size if size is not None else old.size,
+                state={**old.state, **(state or {})}, mass_kg=mass_kg if mass_kg is not None else old.mass_kg,
+                material=material if material is not None else old.material,
+                room=room if room is not None else (old.room if pose is None else None),
+                label=label if label is not None else old.label,
+            )
+            # The states given here are the change; the rest of the old state is what they must agree with.
+            kept = {k: v for k, v in old.state.items() if k not in (state or {})}
+            obj = spec_to_object(spec, self.ontology, st.rooms, kept)
+            return self._apply(st, {oid: obj})[oid]  # type: ignore[return-value]
+
+    def move(self, home: str, oid: str, pose: Pose | Mapping[str, float]) -> TwinObject:
+        """Set an object's pose; relations of what it touches are recomputed."""
+        return self.update(home, oid, pose=pose)
+
+    def remove(self, home: str, oid: str) -> None:
+        """Delete an object; relations that pointed at it are recomputed."""
+        with self._lock, self.store.write_lock:
+            st = self._home(home)
+            questions.get(st, oid)
+            self._apply(st, {oid: None})
+
+    def apply_changes(self, home: str, objects: Mapping[str, TwinObject | None]) -> dict[str, TwinObject | None]:
+        """Set whole objects (None removes one) in one write, re-deriving what depends on them."""
+        with self._lock, self.store.write_lock:
+            st = self._home(home)
+            targets: dict[str, TwinObject | None] = {}
+            for oid, o in objects.items():
+                if o is None:
+                    questions.get(st, oid)
+                    targets[oid] = None
+                else:
+                    spec = dict(id=oid, cls=o.cls, pose=o.pose, size=o.size, state=o.state, mass_kg=o.mass_kg,
+                                material=o.material, room=o.room, label=o.label)
+                    old = st.objects.get(oid)
+                    targets[oid] = spec_to_object(spec, self.ontology, st.rooms, old.state if old else None)
+            return self._apply(st, targets) if targets else {}
+
+    def fork(self, home: str) -> World:
+        """An in-memory copy of one home (same ontology) to try changes on without touching this world."""
+        st = self._home(home)
+        copy = World(EmbeddedStore(None), self.ontology)
+        copy._write_new_home(home, st.label, dict(st.rooms), dict(st.objects), dict(st.extras))
+        return copy
+
+    # --- reads and planning questions ----------------------------------------------------------
+    def get(self, home: str, oid: str) -> TwinObject:
+        """One object by id."""
+        return questions.get(self._home(home), oid)
+
+    def rooms(self, home: str) -> list[Room]:
+        """The rooms of a home."""
+        return list(self._home(home).rooms.values())
+
+    def home_label(self, home: str) -> str | None:
+        """The label of a home (None if it has none)."""
+        return self._home(home).label
+
+    def objects(self, home: str, *, affordance: str | None = None, cls: str | None = None,
+                room: str | None = None, state: Mapping[str, Any] | None = None, inside: str | None = None,
+                on_top_of: str | None = None, near: str | None = None,
+                limit: int | None = None, offset: int = 0) -> list[TwinObject]:
+        """Objects matching every given filter (class filters include subclasses), ordered by id."""
+        return questions.select(self._home(home), self.ontology, affordance=affordance, cls=cls, room=room,
+                                state=state, inside=inside, on_top_of=on_top_of, near=near, limit=limit,
+                                offset=offset)
+
+    def heaters_for(self, home: str, oid: str) -> list[TwinObject]:
+        """Appliances that can heat the object."""
+        st = self._home(home)
+        return [st.objects[a] for a in questions.get(st, oid).heated_by]
+
+    def coolers_for(self, home: str, oid: str) -> list[TwinObject]:
+        """Appliances that can cool the object."""
+        st = self._home(home)
+        return [st.objects[a] for a in questions.get(st, oid).cooled_by]
+
+    def heatable(self, home: str) -> list[tuple[TwinObject, list[TwinObject]]]:
+        """Every object that some appliance can heat, with those appliances."""
+        return questions.thermal_pairs(self._home(home), "CanBeHeated", "heated_by")
+
+    def coolable(self, home: str) -> list[tuple[TwinObject, list[TwinObject]]]:
+        """Every object that some appliance can cool, with those appliances."""
+        return questions.thermal_pairs(self._home(home), "CanBeCooled", "cooled_by")
+
+    def why_not_heat(self, home: str, oid: str, appliance: str, mode: str = "heat") -> tuple[bool, str]:
+        """Whether the appliance can heat (or cool) the object, with the rule that decides it."""
+        st = self._home(home)
+        return thermal_check(self.ontology, questions.get(st, oid), questions.get(st, appliance), mode)  # type: ignore[arg-type]
+
+    def contents(self, home: str, oid: str) -> list[TwinObject]:
+        """Objects inside a receptacle."""
+        return questions.contents(self._home(home), oid)
+
+    def closed_receptacles(self, home: str) -> list[tuple[TwinObject, list[TwinObject]]]:
+        """Openable receptacles that are closed, with what is inside each."""
+        return questions.closed_receptacles(self._home(home))
+
+    def closed_openables(self, home: str) -> list[TwinObject]:
+        """Openable objects that are closed."""
+        return self.objects(home, affordance="Openable", state={"isOpen": False})
+
+    # --- SPARQL --------------------------------------------------------------------------------
+    def query(self, sparql: str, *, home: str | None = None, default_graph: list[str] | None = None,
+              named_graphs: list[str] | None = None) -> QueryResult:
+        """Run a SPARQL SELECT/ASK/CONSTRUCT/DESCRIBE; by default over the union of all graphs.
+
+        With `home`, the default graph is that home plus the ontology (asserted and inferred).
+        """
+        if home is not None:
+            self._home(home)
+            default_graph = [home_iri(home), codec.ONTOLOGY_GRAPH, codec.INFERRED_GRAPH]
+        return self.store.query(_with_prefixes(sparql), default_graph=default_graph, named_graphs=named_graphs,
+                                union_default_graph=default_graph is None)
+
+    def sparql_update(self, sparql: str, *, home: str) -> list[str]:
+        """Apply a SPARQL update confined to one home graph, re-deriving what it changed; return changed ids.
+
+        The update is tried on a scratch copy of the home first (see `confined_update`); what it changed
+        is then written back as one transaction with type closures, relations and thermal links re-derived.
+        """
+        with self._lock, self.store.write_lock:
+            st = self._home(home)
+            changed, extras = confined_changes(st, self.ontology, _with_prefixes(sparql))
+            if changed:
+                self._apply(st, changed, extras)
+            return sorted(changed)
