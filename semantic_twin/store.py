@@ -7,9 +7,8 @@ import threading
 import time
 from collections.abc import Iterator, Sequence
 from contextlib import AbstractContextManager
-from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Protocol, Union
+from typing import Any, NamedTuple, Protocol, Union
 
 import httpx
 import pyoxigraph as ox
@@ -19,8 +18,7 @@ from .errors import InvalidQueryError, QueryTimeoutError, StoreError, WriteConfl
 QueryResult = Union[ox.QuerySolutions, ox.QueryBoolean, list[ox.Triple], ox.QueryTriples]
 
 
-@dataclass(frozen=True)
-class Revision:
+class Revision(NamedTuple):
     """The fact a conditional write is guarded by: `<subject> <predicate> "old"` becomes `"new"`."""
 
     subject: str

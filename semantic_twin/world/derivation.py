@@ -143,7 +143,7 @@ def derive_changes(onto: Ontology, st: HomeState,
                 st.index.put(oid, box)
                 touched |= st.index.around(box)
                 view[oid] = obj
-            for mode, attr in _AGENT_CLASS.items():
+            for mode, attr in (("heat", "Heatable"), ("cool", "Coolable")):
                 if obj is not None and onto.is_a(obj.cls, attr):
                     agents[mode].add(oid)
                 else:

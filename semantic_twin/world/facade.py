@@ -232,9 +232,9 @@ class World:
         with self._lock, self.store.write_lock:
             st = self._home(home)
             old = questions.get(st, oid)
-            if pose is not None and not isinstance(pose, Pose):
+            if pose is not None and not isinstance(pose, Pose) and len(pose) < 4:
                 pose = {"x": old.pose.x, "y": old.pose.y, "z": old.pose.z, "yaw": old.pose.yaw, **pose}
-            if size is not None and not isinstance(size, Size):
+            if size is not None and not isinstance(size, Size) and len(size) < 3:
                 size = {"x": old.size.x, "y": old.size.y, "z": old.size.z, **size}
             spec = dict(
                 id=oid, cls=old.cls,
@@ -246,7 +246,7 @@ class World:
                 label=label if label is not None else old.label,
             )
             # The states given here are the change; the rest of the old state is what they must agree with.
-            kept = {k: v for k, v in old.state.items() if k not in (state or {})}
+            kept = {k: v for k, v in old.state.items() if k not in state} if state else old.state
             obj = spec_to_object(spec, self.ontology, st.rooms, kept)
             return self._apply(st, {oid: obj})[oid]  # type: ignore[return-value]
 

@@ -8,7 +8,7 @@ from pathlib import Path
 
 from .image import HomeState
 
-VERSION = 1
+VERSION = 2  # 2: the image moved to semantic_twin.world.image and remembers written facts
 
 
 def path_of(snapshot_dir: Path | None, home: str) -> Path | None:
