@@ -187,7 +187,7 @@ def main(argv: list[str] | None = None) -> int:
             api_port = free_port()
             env = {**os.environ, "SEMANTIC_TWIN_TOKEN": "bench"}
             procs.append(subprocess.Popen(
-                [sys.executable, "-m", "semantic_twin.cli", "serve", "--data", str(data), "--port", str(api_port)],
+                [sys.executable, "-m", "semantic_twin.app.cli", "serve", "--data", str(data), "--port", str(api_port)],
                 cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
             wait_up(api_port, "/health", procs[-1])
             ox_port = None

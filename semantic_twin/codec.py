@@ -12,7 +12,7 @@ import pyoxigraph as ox
 
 from .errors import InvalidStateError, SceneError, TwinError, UnknownClassError
 from .objects import Pose, Size, TwinObject, check_id, check_mass
-from .ontology import BOOLEAN_STATES, ENUM_STATES, FLOAT_STATES, H, OWL, RDF_TYPE, RDFS, Ontology
+from .ontology import BOOLEAN_STATES, ENUM_STATES, FLOAT_STATES, H, OWL, RDF_TYPE, RDFS, Ontology, Term
 
 HOME_NS = "https://w3id.org/semantic-twin/home/"
 TWIN = "https://w3id.org/semantic-twin/twin#"
@@ -159,7 +159,7 @@ class DecodedHome:
     revision: str | None = None
 
 
-def _term_value(term: ox.Term) -> Any:
+def _term_value(term: Term) -> Any:
     if isinstance(term, ox.Literal):
         dt = term.datatype.value
         if dt == XSD_BOOLEAN:
@@ -209,7 +209,7 @@ def decode_home(home: str, triples: list[ox.Triple], onto: Ontology, *, source: 
             label = next((t.object.value for t in ts if t.predicate.value == RDFS + "label"), None)
             bounds = tuple(props[k] for k in _ROOM_BOUNDS) if all(k in props for k in _ROOM_BOUNDS) else None
             cls = min(types & room_class, key=lambda c: -len(onto.ancestors.get(c, ())))
-            out.rooms[check_id(oid, "room id")] = Room(oid, cls, label, bounds)  # type: ignore[arg-type]
+            out.rooms[check_id(oid, "room id")] = Room(oid, cls, label, bounds)
         else:
             object_subjects.append((oid, ts))
     for oid, ts in object_subjects:

@@ -65,3 +65,7 @@ class StoreError(TwinError):
 
 class WriteConflictError(StoreError):
     """Another writer changed the graph between reading it and writing to it; nothing was written."""
+
+
+class AddressInUseError(TwinError):
+    """The host and port a server was asked to listen on are taken or cannot be bound."""

@@ -15,7 +15,8 @@ MAX_COORD_M = 1000.0
 MAX_SIZE_M = 50.0
 MAX_MASS_KG = 10000.0
 
-_ID = re.compile(r"^[A-Za-z][A-Za-z0-9_\-]{0,127}$")
+ID_PATTERN = r"^[A-Za-z][A-Za-z0-9_\-]{0,127}$"  # the one pattern of home, room and object ids
+_ID = re.compile(ID_PATTERN)
 
 
 def check_id(value: str, what: str = "object id") -> str:

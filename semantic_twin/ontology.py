@@ -5,6 +5,7 @@ from __future__ import annotations
 import hashlib
 import importlib.resources
 from collections import defaultdict
+from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -14,6 +15,7 @@ from . import reasoning
 from .errors import InvalidStateError, OntologyError, UnknownClassError
 from .rdfsafe import parse_triples, rdf_format
 
+Term = ox.NamedNode | ox.BlankNode | ox.Literal | ox.Triple  # what a triple's object can be
 H = "https://w3id.org/semantic-twin/household#"
 ONTOLOGY_IRI = "https://w3id.org/semantic-twin/household"
 RDF_TYPE = "http://www.w3.org/1999/02/22-rdf-syntax-ns#type"
@@ -34,6 +36,11 @@ FLOAT_STATES = {"openness": (0.0, 1.0)}
 STATE_NAMES = BOOLEAN_STATES + tuple(ENUM_STATES) + tuple(FLOAT_STATES)
 
 StateValue = bool | float | str
+
+
+def to_ntriples(triples: Iterable[ox.Triple]) -> bytes:
+    """N-Triples serialisation of some triples."""
+    return ox.serialize(triples, format=ox.RdfFormat.N_TRIPLES) or b""
 
 
 @dataclass(frozen=True)
@@ -71,8 +78,7 @@ class Ontology:
         if not set(ATTRIBUTES) <= declared:
             missing = sorted(set(ATTRIBUTES) - declared)
             raise OntologyError(f"{source}: attribute classes missing: {', '.join(missing)}")
-        ntriples = ox.serialize(self.triples, format=ox.RdfFormat.N_TRIPLES)
-        ancestors = reasoning.classify(ntriples, H, self.content_hash, cache_dir)
+        ancestors = reasoning.classify(to_ntriples(self.triples), H, self.content_hash, cache_dir)
         self.ancestors: dict[str, frozenset[str]] = {c: frozenset(a) | {c} for c, a in ancestors.items() if c in declared}
         for c in declared - self.ancestors.keys():
             self.ancestors[c] = frozenset({c})
@@ -184,8 +190,8 @@ class Ontology:
         return value
 
     # --- thermal rules -------------------------------------------------------------------------
-    def _annotation(self, prop: str) -> dict[str, list[ox.Term]]:
-        out: dict[str, list[ox.Term]] = defaultdict(list)
+    def _annotation(self, prop: str) -> dict[str, list[Term]]:
+        out: dict[str, list[Term]] = defaultdict(list)
         for t in self._by_pred[H + prop]:
             if t.subject.value.startswith(H):
                 out[t.subject.value[len(H):]].append(t.object)

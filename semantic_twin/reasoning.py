@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import tempfile
 from pathlib import Path
 
@@ -39,9 +40,15 @@ def classify(ntriples: bytes, namespace: str, content_hash: str, cache_dir: Path
     return ancestors
 
 
+NO_JAVA = ("HermiT needs Java, and there is no `{java}` on PATH: install Java 17 or later "
+           "(e.g. `apt-get install openjdk-17-jre-headless`)")
+
+
 def _run_hermit(ntriples: bytes, namespace: str) -> dict[str, list[str]]:
     import owlready2
 
+    if shutil.which(owlready2.JAVA_EXE) is None:
+        raise OntologyError(NO_JAVA.format(java=owlready2.JAVA_EXE))
     world = owlready2.World()
     with tempfile.NamedTemporaryFile(suffix=".nt") as f:
         f.write(ntriples)
@@ -57,6 +64,8 @@ def _run_hermit(ntriples: bytes, namespace: str) -> dict[str, list[str]]:
         raise OntologyError("HermiT: the ontology is inconsistent") from exc
     except owlready2.base.OwlReadyJavaError as exc:
         raise OntologyError(f"HermiT failed: {exc}") from exc
+    except FileNotFoundError as exc:  # Java vanished between the check and the run
+        raise OntologyError(NO_JAVA.format(java=owlready2.JAVA_EXE)) from exc
     nothing = owlready2.Nothing
     result: dict[str, list[str]] = {}
     for cls in world.classes():

@@ -66,6 +66,11 @@ def is_inside(a: Box, b: Box) -> bool:
             and all(b.contains_xy(x, y, t) for x, y in a.corners))
 
 
+def holds(host: Box, b: Box) -> bool:
+    """Whether box `b` rests on or lies inside box `host`: the one "is carried by" rule of the twin."""
+    return is_inside(b, host) or rests_on(b, host)
+
+
 class SpatialIndex:
     """Uniform grid over the floor plane: which object boxes may touch a region."""
 
@@ -124,7 +129,7 @@ def relations_of(oid: str, box: Box, index: SpatialIndex, is_receptacle: Callabl
             if support is None or ob.z1 > support[0]:
                 support = (ob.z1, other)
             continue
-        if is_inside(ob, box) or rests_on(ob, box):
+        if holds(box, ob):
             continue  # the reverse relation, not nearness
         g = box.gap(ob)
         if g <= NEAR_M:

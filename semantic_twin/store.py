@@ -87,7 +87,7 @@ def conditional_update(graph: str, revision: Revision, deletes: Sequence[str], i
             f"WHERE {{ GRAPH <{graph}> {{ {old} }} }}")
 
 
-def _graphs(iris: list[str] | None) -> list[ox.NamedNode] | None:
+def _graphs(iris: list[str] | None) -> Any:
     return None if iris is None else [ox.NamedNode(i) for i in iris]
 
 
@@ -246,7 +246,7 @@ class RemoteStore:
 
     def values(self, subject: str, predicate: str, graph: str) -> list[str]:
         rows = self.query(f"SELECT ?v WHERE {{ GRAPH <{graph}> {{ <{subject}> <{predicate}> ?v }} }}")
-        return sorted(r["v"].value for r in rows)  # type: ignore[union-attr]
+        return sorted(r["v"].value for r in rows)
 
     def update(self, sparql: str) -> None:
         self._post(self.update_url, content=sparql.encode(),

@@ -22,7 +22,7 @@ HOME = "https://w3id.org/semantic-twin/home/paper_lab"
 def serve(store_url: str, cache: Path) -> tuple[subprocess.Popen, str]:
     port = free_port()
     env = {**os.environ, "SEMANTIC_TWIN_TOKEN": TOKEN}
-    proc = subprocess.Popen([sys.executable, "-m", "semantic_twin.cli", "serve", "--store", store_url,
+    proc = subprocess.Popen([sys.executable, "-m", "semantic_twin.app.cli", "serve", "--store", store_url,
                              "--data", str(cache), "--port", str(port)],
                             cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     url = f"http://127.0.0.1:{port}"

@@ -22,7 +22,7 @@ def serve(data: Path, *extra: str, token: str | None = None) -> tuple[subprocess
     env = {k: v for k, v in os.environ.items() if k != "SEMANTIC_TWIN_TOKEN"}
     if token:
         env["SEMANTIC_TWIN_TOKEN"] = token
-    proc = subprocess.Popen([sys.executable, "-m", "semantic_twin.cli", "serve", "--data", str(data), "--port",
+    proc = subprocess.Popen([sys.executable, "-m", "semantic_twin.app.cli", "serve", "--data", str(data), "--port",
                              str(port), *extra], cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     url = f"http://127.0.0.1:{port}"
     wait_http(url + "/health", proc, timeout=120)

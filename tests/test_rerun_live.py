@@ -10,7 +10,7 @@ from rerun.chunk import RrdReader
 from servers import free_port
 from test_rerun_view import rows
 
-from semantic_twin.rerun_live import LiveStreamer
+from semantic_twin.viz.live import LiveStreamer
 from semantic_twin.world import World
 
 

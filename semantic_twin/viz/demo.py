@@ -308,7 +308,7 @@ def record_demo(world, home: str, out: Path | str, *, robot=None, answers: Seque
     """
     from kinematics.grasp import BasePose
     from kinematics.robot import TiagoModel
-    from semantic_twin.report import planning_answers
+    from semantic_twin.app.report import planning_answers
     from semantic_twin.tasks import Step
 
     from .semantic import log_questions

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterable
+from typing import Any, Iterable
 
 import numpy as np
 import pinocchio as pin
@@ -25,7 +25,7 @@ class _Geometry:
     link: str
     name: str
     local: pin.SE3  # placement in the link frame
-    archetype: object
+    archetype: Any  # an rr archetype: Asset3D, Mesh3D, Boxes3D, Capsules3D, ...
 
 
 def _mesh3d(geometry, rgba) -> rr.Mesh3D:
@@ -155,7 +155,7 @@ class RobotView:
         return sent
 
     def _roots_of(self, link: str) -> tuple[str, ...]:
-        roots = ()
+        roots: tuple[str, ...] = ()
         if link in self.visual_links:
             roots += (paths.ROBOT,)
         if link in self.collision_links:

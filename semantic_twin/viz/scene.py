@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 
 import rerun as rr
 
@@ -23,7 +23,7 @@ class SceneLog:
     def __init__(self, objects: Iterable[TwinObject], home_label: str | None = None) -> None:
         self.objects: dict[str, TwinObject] = {o.id: o for o in objects}
         self.home_label = home_label
-        self.on_robot_moved = None
+        self.on_robot_moved: Callable[[TwinObject], None] | None = None
         self.lifts: dict[str, float] = label_lifts(self.objects.values())
 
     def log_all(self, rec: rr.RecordingStream) -> None:

@@ -56,3 +56,23 @@ def start_headless_viewer(port: int, *, extra_args: tuple[str, ...] = (), attemp
         except Exception:  # the viewer is still starting: its gRPC server refuses connections
             time.sleep(delay_s)
     return proc, None
+
+
+def viewer_address(url: str) -> tuple[str | None, int]:
+    """Host and port of a `rerun+http(s)://host:port/proxy` URL (port 9876 when absent)."""
+    from urllib.parse import urlparse
+
+    parsed = urlparse(url.replace("rerun+http", "http", 1))
+    return parsed.hostname, parsed.port or 9876
+
+
+def viewer_listening(url: str, timeout_s: float = 0.5) -> bool:
+    """Whether something accepts TCP connections where the Rerun URL points."""
+    import socket
+
+    host, port = viewer_address(url)
+    try:
+        socket.create_connection((host or "127.0.0.1", port), timeout=timeout_s).close()
+        return True
+    except OSError:
+        return False

@@ -9,7 +9,7 @@ from collections.abc import Callable, Mapping
 
 from ..objects import Relations, TwinObject
 from ..ontology import Ontology
-from ..relations import NEAR_M, Box, is_inside, relations_of, rests_on
+from ..relations import NEAR_M, Box, holds, relations_of
 from ..thermal import thermal_check
 from .image import HomeState, Overlay
 
@@ -89,7 +89,7 @@ def neighbour_relations(onto: Ontology, state: HomeState, o: TwinObject,
     for oid in targets:
         if oid in (rel.on_top_of, rel.inside):
             break
-        if oid in state.objects and (rests_on(box, state.index.box(oid)) or is_inside(box, state.index.box(oid))):
+        if oid in state.objects and holds(state.index.box(oid), box):
             break
     else:
         # Only nearness to the changed objects can differ: adjust the near list for them alone.
@@ -97,8 +97,7 @@ def neighbour_relations(onto: Ontology, state: HomeState, o: TwinObject,
         for oid in targets:
             if oid in state.objects:
                 other = state.index.box(oid)
-                related = is_inside(other, box) or rests_on(other, box)
-                if not related and box.gap(other) <= NEAR_M:
+                if not holds(box, other) and box.gap(other) <= NEAR_M:
                     near.add(oid)
         return Relations(rel.on_top_of, rel.inside, tuple(sorted(near)))
     return relations_of(o.id, box, state.index, is_receptacle(onto, state))
@@ -159,7 +158,7 @@ def derive_changes(onto: Ontology, st: HomeState,
                 same_thermal = old is not None and (old.cls, old.size, old.material) == (obj.cls, obj.size, obj.material)
                 obj = derive(onto, st, obj, thermal=not same_thermal, agents=agents)
                 if same_thermal:
-                    obj = obj.with_(heated_by=old.heated_by, cooled_by=old.cooled_by)  # type: ignore[union-attr]
+                    obj = obj.with_(heated_by=old.heated_by, cooled_by=old.cooled_by)
                 view[oid] = changes[oid] = obj
         for other in touched - set(targets):
             o = view[other]

@@ -15,7 +15,7 @@ from .. import codec
 from ..codec import Fact, Room, Rooms, decode_home, home_iri, spec_to_object
 from ..errors import DuplicateHomeError, DuplicateObjectError, TwinError, UnknownHomeError, WriteConflictError
 from ..objects import Pose, Size, TwinObject, check_id
-from ..ontology import H, RDFS, Ontology
+from ..ontology import H, RDFS, Ontology, to_ntriples
 from ..store import EmbeddedStore, QueryResult, Revision, Store, open_store
 from ..thermal import thermal_check
 from . import questions, snapshot
@@ -77,8 +77,7 @@ class World:
                     for c, ancestors in sorted(onto.ancestors.items()) for a in sorted(ancestors)]
         with self.store.write_lock:
             self.store.update(f"DROP SILENT GRAPH <{codec.ONTOLOGY_GRAPH}> ; DROP SILENT GRAPH <{codec.INFERRED_GRAPH}>")
-            self.store.load(ox.serialize(onto.triples, format=ox.RdfFormat.N_TRIPLES),
-                            ox.RdfFormat.N_TRIPLES, codec.ONTOLOGY_GRAPH)
+            self.store.load(to_ntriples(onto.triples), ox.RdfFormat.N_TRIPLES, codec.ONTOLOGY_GRAPH)
             self.store.load("\n".join(inferred).encode(), ox.RdfFormat.N_TRIPLES, codec.INFERRED_GRAPH)
             for home in self.homes():
                 state = self._read_home(home)

@@ -3,13 +3,16 @@
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import tempfile
 from pathlib import Path
+from typing import NoReturn
 
-from .errors import TwinError
+from .. import __version__
+from ..errors import TwinError
+from ..world import World
 from .report import planning_report
-from .world import World
 
 DEFAULT_HOME = "paper_lab"
 
@@ -26,23 +29,25 @@ def _demo(args: argparse.Namespace) -> int:
     with tempfile.TemporaryDirectory(prefix="semantic-twin-") as tmp:
         data_dir = args.data if args.data is not None else Path(tmp)
         world = open_world_with_lab(data_dir)
-        print(planning_report(world, DEFAULT_HOME))
-        if args.rrd is not None:
-            _record(world, args)
-        world.close()
+        try:
+            print(planning_report(world, DEFAULT_HOME))
+            if args.rrd is not None:
+                _record(world, args)
+        finally:
+            world.close()
     return 0
 
 
 def _record(world: World, args: argparse.Namespace) -> None:
     """The demo's Rerun recording (--rrd), then --view / --serve-web on 127.0.0.1."""
-    from .viz.demo import record_demo
+    from ..viz.demo import record_demo
 
     summary = record_demo(world, DEFAULT_HOME, args.rrd)
     grasp = "approach then grasp" if summary.grasp_ok else f"not planned ({summary.grasp_reason})"
     plan = f"{len(summary.plan_steps)} plan steps" if summary.plan_steps else f"no plan ({summary.plan_skipped})"
     print(f"\nRerun recording: {args.rrd} ({summary.end_time:.1f} s of timeline; cup grasp {grasp}; {plan})")
     if args.view or args.serve_web:
-        from .viz.viewer import serve_web, spawn_viewer
+        from ..viz.viewer import serve_web, spawn_viewer
 
         if args.view:
             spawn_viewer(args.rrd)
@@ -51,46 +56,81 @@ def _record(world: World, args: argparse.Namespace) -> None:
 
 
 def _serve(args: argparse.Namespace) -> int:
-    from api.server import run
+    from .serve import serve
 
-    extensions = []
-    if getattr(args, "rerun", None):
-        from .rerun_live import attach_from_args
+    return serve(args)
 
-        extensions.append(attach_from_args)
-    return run(args, extensions)
+
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def port(text: str) -> int:
+    """A TCP port number, 1-65535."""
+    n = int(text) if text.isdigit() else -1
+    if not 1 <= n <= 65535:
+        raise argparse.ArgumentTypeError(f"a port is a number from 1 to 65535, not {text!r}")
+    return n
+
+
+def seconds(text: str) -> float:
+    """A positive, finite number of seconds."""
+    try:
+        v = float(text)
+    except ValueError:
+        v = math.nan
+    if not (math.isfinite(v) and v > 0):
+        raise argparse.ArgumentTypeError(f"a time limit is a positive number of seconds, not {text!r}")
+    return v
+
+
+def recording_path(text: str) -> Path:
+    """Where to write a Rerun recording: its directory must exist."""
+    path = Path(text)
+    if path.is_dir():
+        raise argparse.ArgumentTypeError(f"{text} is a directory; give a file name such as {path / 'twin.rrd'}")
+    if not path.parent.is_dir():
+        raise argparse.ArgumentTypeError(f"directory {path.parent} does not exist (create it, or choose another path)")
+    return path
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="semantic-twin", description=__doc__)
+    parser = _Parser(prog="semantic-twin", description=__doc__)
+    parser.add_argument("--version", action="version", version=f"semantic-twin {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
     demo = sub.add_parser("demo", help="load the paper lab, reason, answer the planning questions")
     demo.add_argument("--data", type=Path, default=None, help="keep the embedded store in this directory")
-    demo.add_argument("--rrd", type=Path, default=Path("twin.rrd"),
+    demo.add_argument("--rrd", type=recording_path, default=Path("twin.rrd"),
                       help="write the Rerun recording here (default ./twin.rrd)")
     demo.add_argument("--no-rrd", dest="rrd", action="store_const", const=None, help="do not write a recording")
     demo.add_argument("--view", action="store_true", help="open the recording in a native Rerun viewer")
     demo.add_argument("--serve-web", action="store_true",
                       help="serve the recording to the Rerun web viewer on 127.0.0.1 (Ctrl-C to stop)")
-    demo.add_argument("--web-port", type=int, default=9090, help="web viewer port for --serve-web (default 9090)")
-    demo.add_argument("--rerun-port", type=int, default=9876, help="Rerun gRPC port for --serve-web (default 9876)")
+    demo.add_argument("--web-port", type=port, default=9090, help="web viewer port for --serve-web (default 9090)")
+    demo.add_argument("--rerun-port", type=port, default=9876, help="Rerun gRPC port for --serve-web (default 9876)")
     demo.set_defaults(func=_demo)
     serve = sub.add_parser("serve", help="serve the REST API and the SPARQL endpoint")
     serve.add_argument("--data", type=Path, default=Path("data"), help="embedded store directory (default ./data)")
     serve.add_argument("--store", default=None, help="URL of a remote SPARQL 1.1 store instead of the embedded one")
     serve.add_argument("--host", default="127.0.0.1")
-    serve.add_argument("--port", type=int, default=8000)
+    serve.add_argument("--port", type=port, default=8000)
     serve.add_argument("--token", default=None, help="bearer token for writes (default: $SEMANTIC_TWIN_TOKEN)")
     serve.add_argument("--auth-reads", action="store_true", help="require the token for reads too")
-    serve.add_argument("--query-timeout", type=float, default=10.0, help="SPARQL query time limit in seconds")
+    serve.add_argument("--query-timeout", type=seconds, default=10.0, help="SPARQL query time limit in seconds")
     serve.add_argument("--rerun", nargs="?", const="rerun+http://127.0.0.1:9876/proxy", default=None, metavar="URL",
                        help="stream world changes live to a Rerun viewer (default URL rerun+http://127.0.0.1:9876/proxy)")
-    serve.set_defaults(func=_serve)
+    serve.set_defaults(func=_serve, subparser=serve)
+    demo.set_defaults(subparser=demo)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    if args.command == "demo" and args.rrd is None and (args.view or args.serve_web):
+        args.subparser.error("--view and --serve-web show the recording, so they cannot go with --no-rrd")
     try:
         return int(args.func(args) or 0)
     except TwinError as exc:

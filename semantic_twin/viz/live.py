@@ -12,20 +12,28 @@ Start a viewer first, bound to loopback, e.g. `rerun --bind 127.0.0.1 --port 987
 from __future__ import annotations
 
 import argparse
+import sys
 import threading
 import time
 from collections.abc import Mapping
+from typing import TYPE_CHECKING
 from pathlib import Path
 
 import numpy as np
 import rerun as rr
 
-from .objects import TwinObject
-from .viz import paths
-from .viz.blueprint import twin_blueprint
-from .viz.household import is_robot
-from .viz.physical import send_ee_path, send_joint_series
-from .viz.scene import SceneLog
+from ..objects import TwinObject
+from . import paths
+from .blueprint import twin_blueprint
+from .household import is_robot
+from .physical import send_ee_path, send_joint_series
+from .scene import SceneLog
+from .viewer import viewer_address, viewer_listening
+
+if TYPE_CHECKING:
+    from kinematics.robot import TiagoModel
+
+    from .robot import RobotView
 
 DEFAULT_URL = "rerun+http://127.0.0.1:9876/proxy"
 APP_ID = "semantic_twin_live"
@@ -50,8 +58,8 @@ class LiveStreamer:
         self.rec = rr.RecordingStream(APP_ID, recording_id=recording_id)
         self.rec.set_log_time_enabled(False)  # the one timeline is `time`
         self._robot_meshes = robot_meshes
-        self._robot = None  # kinematics.robot.TiagoModel, loaded on start
-        self._view = None
+        self._robot: TiagoModel | None = None  # loaded on start
+        self._view: RobotView | None = None
         self._q_chain: np.ndarray | None = None
         self._lock = threading.Lock()
         self._t0 = 0.0
@@ -61,7 +69,7 @@ class LiveStreamer:
     # --- lifecycle -----------------------------------------------------------------------------
     def start(self) -> LiveStreamer:
         """Connect, log the current home and the robot, subscribe to the world; returns self."""
-        sinks = []
+        sinks: list[rr.GrpcSink | rr.FileSink] = []
         if self.url is not None:
             sinks.append(rr.GrpcSink(self.url))
         if self.save_path is not None:
@@ -77,8 +85,7 @@ class LiveStreamer:
             self.scene = SceneLog(objects, self.world.home_label(self.home))
             self.scene.on_robot_moved = self._pose_robot
             if self._robot_meshes:
-                self._load_robot()
-                self._view.log_geometry(self.rec)
+                self._load_robot().log_geometry(self.rec)
             self.scene.log_all(self.rec)
             for o in objects:
                 if is_robot(o):
@@ -115,14 +122,15 @@ class LiveStreamer:
             if self.scene.apply(self.rec, changes):
                 self.events += 1
 
-    def _load_robot(self) -> None:
+    def _load_robot(self) -> RobotView:
         if self._view is None:
             from kinematics.robot import TiagoModel
 
-            from .viz.robot import RobotView
+            from .robot import RobotView
 
             self._robot = TiagoModel()
             self._view = RobotView(self._robot)
+        return self._view
 
     def _base(self, o: TwinObject):
         from kinematics.robot import world_T_base
@@ -130,7 +138,7 @@ class LiveStreamer:
         return world_T_base(o.pose.x, o.pose.y, o.pose.yaw)
 
     def _pose_robot(self, o: TwinObject) -> None:
-        if self._view is None:
+        if self._view is None or self._robot is None:
             return
         q = self._q_chain if self._q_chain is not None else self._robot.mid_configuration()
         self._view.log_pose(self.rec, self._view.full_configuration(q), self._base(o))
@@ -142,8 +150,7 @@ class LiveStreamer:
         The frames are sent in one batch (send_columns) with their future timestamps, so the viewer plays
         them in real time when following the live timeline.
         """
-        if self._view is None:
-            self._load_robot()
+        view = self._load_robot()
         with self._lock:
             t = self._now()
             if base_pose is None:
@@ -153,10 +160,10 @@ class LiveStreamer:
                     raise ValueError("no robot in the home and no base_pose given")
             else:
                 w_T_b = base_pose.world_T_base() if hasattr(base_pose, "world_T_base") else base_pose
-            q_full = np.array([self._view.full_configuration(q) for q in trajectory.positions])
+            q_full = np.array([view.full_configuration(q) for q in trajectory.positions])
             times = t + np.asarray(trajectory.times, dtype=float)
-            self._view.send_motion(self.rec, times, q_full, w_T_b)
-            send_ee_path(self.rec, times, self._view.frame_positions(q_full, w_T_b, frame))
+            view.send_motion(self.rec, times, q_full, w_T_b)
+            send_ee_path(self.rec, times, view.frame_positions(q_full, w_T_b, frame))
             send_joint_series(self.rec, times, trajectory.joint_names, trajectory.positions)
             self._q_chain = np.asarray(trajectory.positions[-1], dtype=float)
             self.events += 1
@@ -164,10 +171,7 @@ class LiveStreamer:
 
 
 def _is_loopback_url(url: str) -> bool:
-    from urllib.parse import urlparse
-
-    host = urlparse(url.replace("rerun+http", "http", 1).replace("rerun+https", "https", 1)).hostname or ""
-    return host in ("127.0.0.1", "localhost", "::1")
+    return (viewer_address(url)[0] or "") in ("127.0.0.1", "localhost", "::1")
 
 
 def attach_from_args(world, args: argparse.Namespace) -> LiveStreamer | None:
@@ -175,7 +179,12 @@ def attach_from_args(world, args: argparse.Namespace) -> LiveStreamer | None:
     url = getattr(args, "rerun", None)
     if not url:
         return None
+    if not viewer_listening(url):
+        # Without this check the gRPC sink would wait seconds for a viewer before serving starts.
+        print(f"semantic-twin serve: warning: no Rerun viewer answers at {url}; not streaming. Start one first, "
+              "e.g. `.venv/bin/rerun --bind 127.0.0.1 --port 9876`, then restart serve", file=sys.stderr, flush=True)
+        return None
     home = getattr(args, "home", None) or "paper_lab"
     streamer = LiveStreamer(world, url, home=home).start()
-    print(f"semantic-twin serve: streaming home {home!r} to Rerun at {url}")
+    print(f"semantic-twin serve: streaming home {home!r} to Rerun at {url}", flush=True)
     return streamer

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from .world import World
+from ..world import World
 
 
 def table(headers: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
