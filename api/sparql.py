@@ -17,7 +17,7 @@ from starlette.routing import Route
 from semantic_twin import codec, sparql_guard
 from semantic_twin.errors import InvalidQueryError, TwinError
 from semantic_twin.sparql_guard import QueryLimits
-from semantic_twin.world import PREFIXES, World
+from semantic_twin.world import World, with_prefixes
 
 from .auth import Auth, Principal
 from .errors import ApiError, error_response, error_responses, exception_response
@@ -26,10 +26,6 @@ from .sparql_protocol import (FORM, GRAPH_TYPES, RESULT_TYPES, NotAcceptable, Op
                               QueryDataset, parse_operation, query_dataset, update_target)
 
 _ONTOLOGY = [codec.ONTOLOGY_GRAPH, codec.INFERRED_GRAPH]
-
-
-def _prefixed(sparql: str) -> str:
-    return PREFIXES + sparql if "PREFIX :" not in sparql else sparql
 
 
 async def _operation(request: Request, kind: str) -> Operation:
@@ -76,7 +72,7 @@ def _job(world: World, text: str, ds: QueryDataset, accept: str | None) -> Query
         default = [codec.home_iri(ds.home), *_ONTOLOGY]
     elif named is not None and default is None:
         default = []  # SPARQL 1.1 Protocol §2.1.4: named-graph-uri alone → empty default graph
-    return QueryJob(_prefixed(text), default, named, accept)
+    return QueryJob(with_prefixes(text), default, named, accept)
 
 
 def install_sparql(app: FastAPI, world: World, runner: QueryRunner, auth: Auth, *, default_home: str,

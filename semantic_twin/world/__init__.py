@@ -6,6 +6,6 @@ from an image; `confined_update` the SPARQL update confined to one home; `scene`
 document; `snapshot` pickled images beside the embedded store.
 """
 
-from .facade import Listener, World
+from .facade import PREFIXES, Listener, World, with_prefixes
 
-__all__ = ["Listener", "World"]
+__all__ = ["PREFIXES", "Listener", "World", "with_prefixes"]

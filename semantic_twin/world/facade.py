@@ -30,7 +30,8 @@ PREFIXES = f"PREFIX : <{H}>\nPREFIX rdfs: <{RDFS}>\n"
 Listener = Callable[[str, Mapping[str, TwinObject | None]], None]
 
 
-def _with_prefixes(sparql: str) -> str:
+def with_prefixes(sparql: str) -> str:
+    """The query with the household prefixes declared, unless it declares `:` itself."""
     return PREFIXES + sparql if "PREFIX :" not in sparql else sparql
 
 
@@ -350,7 +351,7 @@ class World:
         if home is not None:
             self._home(home)
             default_graph = [home_iri(home), codec.ONTOLOGY_GRAPH, codec.INFERRED_GRAPH]
-        return self.store.query(_with_prefixes(sparql), default_graph=default_graph, named_graphs=named_graphs,
+        return self.store.query(with_prefixes(sparql), default_graph=default_graph, named_graphs=named_graphs,
                                 union_default_graph=default_graph is None)
 
     def sparql_update(self, sparql: str, *, home: str) -> list[str]:
@@ -361,7 +362,7 @@ class World:
         """
         with self._lock, self.store.write_lock:
             st = self._home(home)
-            changed, extras = confined_changes(st, self.ontology, _with_prefixes(sparql))
+            changed, extras = confined_changes(st, self.ontology, with_prefixes(sparql))
             if changed:
                 self._apply(st, changed, extras)
             return sorted(changed)
