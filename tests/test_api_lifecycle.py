@@ -24,7 +24,7 @@ AUTH = {"Authorization": f"Bearer {TOKEN}"}
 def serve(data: Path) -> tuple[subprocess.Popen, str]:
     port = free_port()
     env = {**os.environ, "SEMANTIC_TWIN_TOKEN": TOKEN}
-    proc = subprocess.Popen([sys.executable, "-m", "semantic_twin.cli", "serve", "--data", str(data), "--port",
+    proc = subprocess.Popen([sys.executable, "-m", "semantic_twin.app.cli", "serve", "--data", str(data), "--port",
                              str(port), "--query-workers", "1"], cwd=ROOT, env=env,
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     url = f"http://127.0.0.1:{port}"

@@ -8,7 +8,12 @@ from pathlib import Path
 
 from .image import HomeState
 
-VERSION = 1
+VERSION = 2  # 2: the image moved to semantic_twin.world.image and remembers written facts
+
+
+def path_of(snapshot_dir: Path | None, home: str) -> Path | None:
+    """Where a home's snapshot lives in `snapshot_dir` (None: snapshots are not kept)."""
+    return None if snapshot_dir is None else snapshot_dir / f"{home}.pickle"
 
 
 def save(path: Path | None, state: HomeState, ontology_hash: str) -> None:
