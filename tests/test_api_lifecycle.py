@@ -60,15 +60,19 @@ def test_signal_drains_and_closes_the_world(data: Path, sig: signal.Signals) -> 
     assert httpx.post(url + "/objects", json=_cup("c1", 3.0), headers=AUTH).status_code == 201
     # an in-flight request when the signal arrives is answered, not cut off
     out: dict[str, int] = {}
+    connected = threading.Event()
 
     def in_flight() -> None:
         with httpx.Client(timeout=30) as c:
+            c.get(url + "/health")  # the keep-alive connection is accepted before the signal
+            connected.set()
             out["code"] = c.get(url + "/sparql", params={
                 "query": "SELECT (COUNT(*) AS ?n) WHERE { ?a ?b ?c . ?d ?e ?f }"}).status_code
 
     th = threading.Thread(target=in_flight)
     th.start()
-    time.sleep(0.3)
+    assert connected.wait(30)
+    time.sleep(1.0)  # the query is read and running
     proc.send_signal(sig)
     code = proc.wait(timeout=10)  # the drain is bounded (api.server.DRAIN_S) and World.close() is quick
     th.join(10)
