@@ -78,3 +78,24 @@ def test_python_page_filters_are_validated(lab: World) -> None:
         lab.objects(HOME, limit=-1)
     with pytest.raises(InvalidQueryError):
         lab.objects(HOME, offset=-2)
+
+
+def test_a_bowl_of_exactly_the_cavity_fits_and_a_larger_one_is_told_why(world: World) -> None:
+    world.create_home("k")
+    world.add("k", id="mw", cls="Microwave", pose={"x": 0, "y": 0}, size={"x": 0.5, "y": 0.4, "z": 0.3})
+    exact = {"x": 0.28, "y": 0.35, "z": 0.21}  # 0.7 x the microwave, which the float products miss by an ulp
+    world.add("k", id="bowl", cls="Bowl", pose={"x": 3, "y": 0}, size=exact, material="Ceramic")
+    assert world.why_not_heat("k", "bowl", "mw")[0]
+    world.update("k", "bowl", size={"x": 0.281})
+    ok, reason = world.why_not_heat("k", "bowl", "mw")
+    assert not ok and "0.281" in reason and "0.280 x 0.350 x 0.210 m cavity" in reason
+
+
+def test_a_burner_takes_an_overhanging_pot_but_not_a_huge_one(world: World) -> None:
+    world.create_home("k")
+    world.add("k", id="burner", cls="StoveBurner", pose={"x": 0, "y": 0}, size={"x": 0.2, "y": 0.2, "z": 0.05})
+    world.add("k", id="pot", cls="Pot", pose={"x": 3, "y": 0}, size={"x": 0.5, "y": 0.5, "z": 0.3}, material="Metal")
+    assert world.why_not_heat("k", "pot", "burner")[0]
+    world.update("k", "pot", size={"x": 0.6, "y": 0.6})
+    ok, reason = world.why_not_heat("k", "pot", "burner")
+    assert not ok and "0.600 m is over 2.5 x burner's wider side 0.200 m" in reason
