@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import ast
+import re
 from pathlib import Path
 
 import pytest
@@ -66,3 +67,44 @@ def test_the_web_layer_imports_neither_rerun_nor_app(path: Path) -> None:
 def test_views_import_no_web_layer(path: Path) -> None:
     bad = sorted(n for n in imports(path) if _under(n, WEB))
     assert not bad, f"{path.relative_to(ROOT)} imports {bad}"
+
+
+def package_of(name: str) -> str | None:
+    """The row of docs/ARCHITECTURE.md's import table a project module belongs to (None: outside the project)."""
+    parts = name.split(".")
+    if parts[0] in ("api", "kinematics"):
+        return parts[0]
+    if parts[0] != "semantic_twin" or len(parts) < 2 or parts[1].startswith("__"):
+        return None
+    top = ROOT / "semantic_twin" / parts[1]
+    return f"semantic_twin.{parts[1]}" if top.is_dir() or top.with_suffix(".py").is_file() else None
+
+
+def documented_imports() -> dict[str, set[str]]:
+    """docs/ARCHITECTURE.md's table of what each package imports within the project."""
+    text = (ROOT / "docs" / "ARCHITECTURE.md").read_text()
+    table = text.split("Within the project each package imports only these", 1)[1].split("\n\n", 2)[1]
+    out: dict[str, set[str]] = {}
+    for row in table.splitlines()[2:]:
+        package, imports_ = (c.strip() for c in row.strip("|").split("|"))
+        out[package.strip("`")] = set(re.findall(r"`([^`]+)`", imports_))
+    return out
+
+
+def actual_imports() -> dict[str, set[str]]:
+    out: dict[str, set[str]] = {}
+    files = [*(ROOT / "semantic_twin").rglob("*.py"), *(ROOT / "kinematics").rglob("*.py"), *(ROOT / "api").rglob("*.py")]
+    for path in files:
+        me = package_of(".".join(path.relative_to(ROOT).with_suffix("").parts))
+        if me is None:
+            continue  # semantic_twin/__init__.py: the public names, re-exported lazily
+        out.setdefault(me, set()).update(p for n in imports(path) if (p := package_of(n)) not in (None, me))
+    return out
+
+
+def test_the_architecture_import_table_is_what_the_imports_are() -> None:
+    documented, actual = documented_imports(), actual_imports()
+    assert set(documented) == set(actual), "a package without a row, or a row without a package"
+    for package, uses in actual.items():
+        assert uses == documented[package], (f"{package} imports {sorted(uses)}; "
+                                              f"docs/ARCHITECTURE.md says {sorted(documented[package])}")
