@@ -15,13 +15,14 @@ from .. import codec
 from ..codec import Fact, Room, Rooms, decode_home, home_iri, spec_to_object
 from ..errors import DuplicateHomeError, DuplicateObjectError, TwinError, UnknownHomeError, WriteConflictError
 from ..objects import Pose, Size, TwinObject, check_id
-from ..ontology import H, RDFS, Ontology, to_ntriples
+from ..ontology import H, RDFS, Ontology
 from ..store import EmbeddedStore, QueryResult, Revision, Store, open_store
 from ..thermal import thermal_check
 from . import questions, snapshot
 from .confined_update import confined_changes
-from .derivation import derive_all, derive_changes, restore_index, retype_all
+from .derivation import derive_all, derive_changes, restore_index
 from .image import HomeState, apply_to_image, fact_diff, home_ntriples
+from .ontology_graphs import sync_ontology
 from .scene import bundled_scene, read_scene
 
 _log = logging.getLogger(__name__)
@@ -43,7 +44,7 @@ class World:
         self._homes: dict[str, HomeState] = {}
         self._lock = threading.RLock()
         self._listeners: list[Listener] = []
-        self._sync_ontology()
+        sync_ontology(self.store, self.ontology, self.homes, self._read_home)
 
     def add_listener(self, listener: Listener) -> None:
         """Call `listener(home, changes)` after every committed write (changes: id → object, None if removed)."""
@@ -66,27 +67,6 @@ class World:
         for state in list(self._homes.values()):
             snapshot.save(snapshot.path_of(self.store.snapshot_dir, state.id), state, self.ontology.content_hash)
         self.store.close()
-
-    def _sync_ontology(self) -> None:
-        """Put this ontology (asserted and inferred) in the store unless it is there; re-type homes written under another."""
-        onto = self.ontology
-        marker = f'<{codec.ONTOLOGY_GRAPH}> <{codec.TWIN}contentHash> "{onto.content_hash}"'
-        if self.store.query(f"ASK {{ GRAPH <{codec.ONTOLOGY_GRAPH}> {{ {marker} }} }}"):
-            return
-        inferred = [f"<{H}{c}> <{RDFS}subClassOf> <{H}{a}> ."
-                    for c, ancestors in sorted(onto.ancestors.items()) for a in sorted(ancestors)]
-        with self.store.write_lock:
-            self.store.update(f"DROP SILENT GRAPH <{codec.ONTOLOGY_GRAPH}> ; DROP SILENT GRAPH <{codec.INFERRED_GRAPH}>")
-            self.store.load(to_ntriples(onto.triples), ox.RdfFormat.N_TRIPLES, codec.ONTOLOGY_GRAPH)
-            self.store.load("\n".join(inferred).encode(), ox.RdfFormat.N_TRIPLES, codec.INFERRED_GRAPH)
-            for home in self.homes():
-                state = self._read_home(home)
-                retype_all(onto, state)
-                g = home_iri(home)
-                lines = home_ntriples(state) + [f'<{g}> <{codec.REVISION}> "{uuid.uuid4().hex}" .']
-                self.store.update(f"DROP SILENT GRAPH <{g}>")
-                self.store.load("\n".join(lines).encode(), ox.RdfFormat.N_TRIPLES, g)
-            self.store.update(f"INSERT DATA {{ GRAPH <{codec.ONTOLOGY_GRAPH}> {{ {marker} }} }}")
 
     # --- homes ---------------------------------------------------------------------------------
     def homes(self) -> list[str]:
