@@ -7,6 +7,6 @@ document; `ontology_graphs` the ontology's graphs in the store; `snapshot` pickl
 embedded store.
 """
 
-from .facade import Listener, World
+from .facade import PREFIXES, Listener, World, with_prefixes
 
-__all__ = ["Listener", "World"]
+__all__ = ["PREFIXES", "Listener", "World", "with_prefixes"]
