@@ -121,7 +121,7 @@ def run_python(block: Block, namespace: dict[str, Any], port_map: dict[str, str]
 def kinematics_exports_missing() -> bool:
     import kinematics
 
-    return not hasattr(kinematics, "solve_ik")
+    return not all(hasattr(kinematics, name) for name in ("TiagoModel", "solve_ik"))
 
 
 # --- shell -----------------------------------------------------------------------------------
