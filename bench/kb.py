@@ -14,6 +14,7 @@ and `rdflib` (in-memory Graph, small sizes only). Every engine must return the s
 
     python bench/kb.py --sizes 1000,10000 --json bench/results/kb.json
     python bench/kb.py                      # 1k, 10k, 100k
+    python bench/kb.py --sizes 1000,10000 --move-only   # world.move alone, 3 runs per size
 """
 
 from __future__ import annotations
@@ -308,6 +309,11 @@ def run_size(size: int, args: argparse.Namespace, onto: Ontology, tmp: Path) -> 
     nt = export_nt(world, HOME)
     n_triples = nt.count(b"\n")
     x0 = world.get(HOME, MOVER).pose.x
+    if args.move_only:  # the durable write path alone, e.g. before and after a change to World.move
+        for _ in range(args.move_repeats):
+            results.append(bench_move(KbApi(world, HOME), size, args.moves, args.budget, x0))
+        world.close()
+        return results
 
     kb = KbApi(world, HOME)
     sp = KbSparql(world, HOME)
@@ -420,6 +426,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--sparql-update-max", type=int, default=10000,
                     help="largest size at which kb-sparql moves (world.sparql_update, ~13 s a call at 10k) run")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--move-only", action="store_true", help="only load the homes and time world.move")
+    ap.add_argument("--move-repeats", type=int, default=3, help="with --move-only: move runs per size")
     ap.add_argument("--json", type=Path, help="write the rows as a JSON list here")
     args = ap.parse_args(argv)
     sizes = [int(s) for s in args.sizes.split(",") if s.strip()]
