@@ -13,6 +13,16 @@ from kinematics.errors import InvalidArgumentError
 _AXES = {"X": np.array([1.0, 0.0, 0.0]), "Y": np.array([0.0, 1.0, 0.0]), "Z": np.array([0.0, 0.0, 1.0])}
 
 
+def joint_path(model: pin.Model, joint: int) -> list[int]:
+    """The joints from the model's root down to `joint` (inclusive, universe excluded), root first: the one tree walk."""
+    path = []
+    while joint > 0:
+        path.append(int(joint))
+        joint = model.parents[joint]
+    path.reverse()
+    return path
+
+
 @dataclass(frozen=True)
 class SerialChain:
     """The reduced model's joints as constant parent placements, axes and kinds, plus the end frame's offset."""
@@ -28,12 +38,7 @@ class SerialChain:
     def from_model(cls, model: pin.Model, end_frame_id: int) -> "SerialChain":
         """Extract the chain universe → end frame from a Pinocchio model whose joints form one serial chain."""
         frame = model.frames[end_frame_id]
-        joints = []
-        j = frame.parentJoint
-        while j > 0:
-            joints.append(j)
-            j = model.parents[j]
-        joints.reverse()
+        joints = joint_path(model, frame.parentJoint)
         for a, b in zip(joints, joints[1:]):
             if model.parents[b] != a:
                 raise InvalidArgumentError("model is not a serial chain to the end frame")

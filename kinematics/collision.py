@@ -27,6 +27,7 @@ import coal
 import numpy as np
 import pinocchio as pin
 
+from kinematics.chain import joint_path
 from kinematics.errors import InvalidArgumentError
 from kinematics.robot import TiagoModel, as_se3
 from kinematics.trajectory import Trajectory
@@ -157,11 +158,7 @@ class RobotGeometry:
         self.data = model.createData()
         self.lock = threading.RLock()
         # joints of robot.chain in order, to place every geometry with one vectorised FK over many q
-        chain_joints, j = [], model.frames[robot.tool_frame_id].parentJoint
-        while j > 0:
-            chain_joints.append(j)
-            j = model.parents[j]
-        chain_joints.reverse()
+        chain_joints = joint_path(model, model.frames[robot.tool_frame_id].parentJoint)
         on_chain = {jid: k + 1 for k, jid in enumerate(chain_joints)}  # slot 0: the base
         self._slot = np.array([on_chain.get(int(jid), -1) if jid > 0 else 0 for jid in self.joint], dtype=int)
         self._vectorised = bool(np.all(self._slot >= 0)) and len(chain_joints) == model.nq
@@ -181,21 +178,17 @@ class RobotGeometry:
         R = np.zeros((self.ngeoms, model.nq))
         for gi in range(self.ngeoms):
             reach = float(np.linalg.norm(self.centre_local[gi])) + float(self.radius[gi])
-            j = int(self.joint[gi])
-            while j > 0:
+            for j in reversed(joint_path(model, int(self.joint[gi]))):
                 idx = model.joints[j].idx_q
                 prismatic = model.joints[j].shortname()[-2] == "P"
                 R[gi, idx] = 1.0 if prismatic else reach
                 if prismatic:
                     reach += max(abs(lo[idx]), abs(hi[idx]))
                 reach += float(np.linalg.norm(model.jointPlacements[j].translation))
-                j = model.parents[j]
         anc = np.zeros((model.njoints, model.nq), dtype=bool)
         for j in range(1, model.njoints):
-            k = j
-            while k > 0:
+            for k in joint_path(model, j):
                 anc[j, model.joints[k].idx_q] = True
-                k = model.parents[k]
         return R, anc
 
     def _reach_balls(self, robot: TiagoModel) -> tuple[np.ndarray, np.ndarray]:
@@ -211,12 +204,13 @@ class RobotGeometry:
                 centres[gi], radii[gi] = self.centre_local[gi], self.radius[gi]
                 continue
             reach = float(np.linalg.norm(self.centre_local[gi])) + float(self.radius[gi])
-            while model.parents[j] > 0:
-                idx = model.joints[j].idx_q
-                if model.joints[j].shortname()[-2] == "P":
+            path = joint_path(model, j)
+            for k in reversed(path[1:]):
+                idx = model.joints[k].idx_q
+                if model.joints[k].shortname()[-2] == "P":
                     reach += max(abs(lo[idx]), abs(hi[idx]))
-                reach += float(np.linalg.norm(model.jointPlacements[j].translation))
-                j = model.parents[j]
+                reach += float(np.linalg.norm(model.jointPlacements[k].translation))
+            j = path[0]
             origin = np.asarray(model.jointPlacements[j].translation, dtype=float).copy()
             short = model.joints[j].shortname()
             if short[-2] == "P":  # a prismatic root (the torso): its origin slides along the axis

@@ -9,6 +9,7 @@ from typing import Callable, Sequence
 import numpy as np
 import pinocchio as pin
 
+from kinematics.chain import joint_path
 from kinematics.collision import DEFAULT_MAX_SWEEP_M, CollisionReport, CollisionScene, WorldObstacle
 from kinematics.errors import InvalidArgumentError
 from kinematics.ik import IKResult, solve_ik, solve_ik_batch
@@ -122,16 +123,13 @@ def _arm_reach(robot: TiagoModel) -> tuple[np.ndarray, float]:
     frame = model.frames[robot.frame_id(GRASP_FRAME)]
     shoulder_joint = model.frames[robot.frame_id(SHOULDER_FRAME)].parentJoint
     reach = float(np.linalg.norm(frame.placement.translation))
-    j = frame.parentJoint
-    while j != shoulder_joint and j > 0:
-        reach += float(np.linalg.norm(model.jointPlacements[j].translation))
-        j = model.parents[j]
-    j = model.parents[shoulder_joint]
-    while j > 0:
+    path = joint_path(model, frame.parentJoint)
+    shoulder_at = path.index(shoulder_joint)
+    reach += sum(float(np.linalg.norm(model.jointPlacements[j].translation)) for j in path[shoulder_at + 1:])
+    for j in path[:shoulder_at]:
         if model.joints[j].shortname()[-2] == "P":
             idx = model.joints[j].idx_q
             reach += 0.5 * float(model.upperPositionLimit[idx] - model.lowerPositionLimit[idx])
-        j = model.parents[j]
     shoulder = robot.fk(robot.mid_configuration(), SHOULDER_FRAME).translation.copy()
     return shoulder, reach
 

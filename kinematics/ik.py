@@ -12,7 +12,7 @@ import pinocchio as pin
 
 from kinematics.chain import SerialChain
 from kinematics.errors import InvalidArgumentError, InvalidTargetError
-from kinematics.lm import LMOutcome, LMSettings, refine, refine_batch
+from kinematics.lm import ChainArrays, LMOutcome, LMSettings, refine, refine_batch
 from kinematics.pso import PaperSettings, SwarmSettings, improved_swarm, paper_pso
 from kinematics.robot import TiagoModel
 
@@ -73,6 +73,7 @@ class _Problem:
     robot: TiagoModel
     frame_id: int
     chain: SerialChain
+    arrays: ChainArrays
     seed: np.ndarray
     weights_sq: np.ndarray
     tol_pos: float
@@ -90,7 +91,8 @@ def _problem(robot: TiagoModel, frame: str | None, seed: np.ndarray | None, tol_
         raise InvalidArgumentError(f"frame {frame!r} is not moved by every chain joint; IK needs the arm's end")
     q_seed = robot.mid_configuration() if seed is None else robot.check_configuration(seed, within_limits=False)
     q_seed = robot.limits.clip(q_seed)
-    return _Problem(robot, fid, chain, q_seed, robot.motion_weights**2, tol_pos, tol_rot)
+    arrays = robot.cached(f"ik.arrays:{fid}", lambda r: ChainArrays.of(chain))
+    return _Problem(robot, fid, chain, arrays, q_seed, robot.motion_weights**2, tol_pos, tol_rot)
 
 
 def _verify(pb: _Problem, target: pin.SE3, q: np.ndarray) -> tuple[float, float]:
@@ -108,39 +110,71 @@ def _result(pb: _Problem, target: pin.SE3, q: np.ndarray, iterations: int, t0: f
     return IKResult(q, status, pos, rot, iterations, time.perf_counter() - t0, method)
 
 
-def _better(a: LMOutcome | None, b: LMOutcome) -> bool:
-    """True if b beats a lexicographically: inside beats outside; then lower motion; else lower error."""
+def _better(a: LMOutcome | None, b: LMOutcome, key) -> bool:  # type: ignore[no-untyped-def]
+    """True if b beats a lexicographically: inside beats outside; then lower key (motion); else lower error."""
     if a is None:
         return True
     if a.inside != b.inside:
         return b.inside
     if b.inside:
-        return b.flex < a.flex
+        return key(b) < key(a)
     return b.pos_error + 0.1 * b.rot_error < a.pos_error + 0.1 * a.rot_error
 
 
+# Restart clouds in path-following mode stay close to the previous solution.
+CONTINUITY_SPREADS: tuple[float, ...] = (0.02, 0.05, 0.1, 0.2, 1.0)
+
+
 def _solve_improved(pb: _Problem, target: pin.SE3, rng: np.random.Generator, deadline: float,
-                    extra_restarts: int, motion_threshold: float, lm: LMSettings, swarm: SwarmSettings) -> tuple[np.ndarray, int]:
+                    extra_restarts: int, motion_threshold: float, lm: LMSettings, swarm: SwarmSettings,
+                    continuity: float | None) -> tuple[np.ndarray, int]:
+    """LM from the seed, then swarm-scored restart rounds until an acceptable solution or the deadline.
+
+    Default: acceptable = inside tolerance; a success whose weighted motion exceeds motion_threshold
+    gets extra_restarts more rounds and the least motion wins. With continuity (rad): the motion is the
+    plain ‖q − seed‖² (the null-space descent pulls every joint alike), and a solution is accepted only
+    if no joint moves more than continuity from the seed; otherwise the search continues (clouds close
+    to the seed first) and the smallest largest-joint-step found wins.
+    """
     robot = pb.robot
     lo, hi = robot.limits.lower, robot.limits.upper
-    model, data = robot.model, robot.data
-    best = refine(model, data, pb.frame_id, target, pb.seed, pb.seed, pb.weights_sq, lo, hi, pb.tol_pos, pb.tol_rot, lm)
+    R_t, p_t = np.ascontiguousarray(target.rotation), np.ascontiguousarray(target.translation)
+    weights_sq = pb.weights_sq if continuity is None else np.ones_like(pb.weights_sq)
+    spreads = RESTART_SPREADS if continuity is None else CONTINUITY_SPREADS
+
+    def run(q0: np.ndarray) -> LMOutcome:
+        return refine(pb.arrays, R_t, p_t, q0, pb.seed, weights_sq, lo, hi, pb.tol_pos, pb.tol_rot, lm)
+
+    if continuity is None:
+        def key(o: LMOutcome) -> float:
+            return o.flex
+
+        def done(o: LMOutcome) -> bool:
+            return o.flex <= motion_threshold
+    else:
+        def key(o: LMOutcome) -> float:
+            return float(np.max(np.abs(o.q - pb.seed)))
+
+        def done(o: LMOutcome) -> bool:
+            return key(o) <= continuity
+
+    best = run(pb.seed)
     iterations = best.iterations
     restart, after_success = 0, 0
     while time.perf_counter() < deadline:
         if best.inside:
-            if after_success >= extra_restarts or best.flex <= motion_threshold:
+            if done(best) or (continuity is None and after_success >= extra_restarts):
                 break
             after_success += 1
-        spread = RESTART_SPREADS[min(restart, len(RESTART_SPREADS) - 1)]
-        starts = improved_swarm(pb.chain, target, pb.seed, lo, hi, pb.weights_sq, pb.tol_pos, pb.tol_rot, spread, rng,
-                                swarm, swarm.starts)
-        for q0 in starts:
-            out = refine(model, data, pb.frame_id, target, q0, pb.seed, pb.weights_sq, lo, hi, pb.tol_pos, pb.tol_rot, lm)
+        spread = spreads[min(restart, len(spreads) - 1)]
+        for q0 in improved_swarm(pb.arrays, target, pb.seed, lo, hi, weights_sq, pb.tol_pos, pb.tol_rot, spread,
+                                 rng, swarm):
+            out = run(q0)
             iterations += out.iterations
-            if _better(best, out):
+            if _better(best, out, key):
                 best = out
-            if time.perf_counter() >= deadline or (best.inside and after_success == 0):
+            if time.perf_counter() >= deadline or (best.inside and after_success == 0 and
+                                                    (continuity is None or done(best))):
                 break
         restart += 1
     return best.q, iterations
@@ -149,8 +183,14 @@ def _solve_improved(pb: _Problem, target: pin.SE3, rng: np.random.Generator, dea
 def _solve_lm_restarts(pb: _Problem, target: pin.SE3, rng: np.random.Generator, deadline: float) -> tuple[np.ndarray, int]:
     """Pinocchio's textbook IK (log6 error, dt 1, damping 1e-6) from the seed, then uniform random restarts."""
     robot = pb.robot
-    model, data, fid = robot.model, robot.data, pb.frame_id
-    lo, hi = robot.limits.lower, robot.limits.upper
+    with robot.lock:  # the model's shared scratch data
+        return _lm_restarts(pb, target, rng, deadline, robot.model, robot.data)
+
+
+def _lm_restarts(pb: _Problem, target: pin.SE3, rng: np.random.Generator, deadline: float, model: pin.Model,
+                 data: pin.Data) -> tuple[np.ndarray, int]:
+    fid = pb.frame_id
+    lo, hi = pb.robot.limits.lower, pb.robot.limits.upper
     q = pb.seed.copy()
     best_q, best_err = q.copy(), math.inf
     iterations = 0
@@ -194,6 +234,7 @@ def solve_ik(
     paper_settings: PaperSettings = PaperSettings(),
     lm_settings: LMSettings = LMSettings(),
     swarm_settings: SwarmSettings = SwarmSettings(),
+    continuity: float | None = None,
 ) -> IKResult:
     """Joint vector placing `frame` (default arm_tool_link) at `target`, with FK-verified status and errors.
 
@@ -204,6 +245,9 @@ def solve_ik(
     (default: middle of the ranges); joint motion Σ[ω_k(θ_k−seed_k)]² is minimised among solutions.
     extra_restarts: restart rounds spent after a success whose motion exceeds motion_threshold, looking
     for a solution that moves the joints less (the best by motion wins).
+    continuity: path-following mode (rad; improved method only): with seed = the previous solution,
+    prefer the nearest solution: accept only one whose every joint is within continuity of the seed
+    (searching until time_budget_s otherwise) and return the one with the smallest largest joint step.
     rng: restart randomness (default: a fresh generator seeded with 0, so results are reproducible).
     Raises InvalidTargetError / UnknownFrameError / InvalidConfigurationError / InvalidArgumentError on
     bad input; an unreachable target returns status "unreachable" with the best pose found.
@@ -216,12 +260,16 @@ def solve_ik(
         base_T_target = validate_target(world_T_base).actInv(base_T_target)
     if not (time_budget_s > 0 and math.isfinite(time_budget_s)):
         raise InvalidArgumentError("time_budget_s must be positive and finite")
+    if continuity is not None and not (continuity > 0 and math.isfinite(continuity)):
+        raise InvalidArgumentError("continuity must be a positive, finite joint step (rad)")
+    if continuity is not None and method != "improved":
+        raise InvalidArgumentError("continuity is an option of the improved method")
     pb = _problem(robot, frame, seed, tol_pos, tol_rot)
     rng = np.random.default_rng(0) if rng is None else rng
     deadline = t0 + time_budget_s
     if method == "improved":
         q, iterations = _solve_improved(pb, base_T_target, rng, deadline, extra_restarts, motion_threshold, lm_settings,
-                                       swarm_settings)
+                                       swarm_settings, continuity)
     elif method == "lm":
         q, iterations = _solve_lm_restarts(pb, base_T_target, rng, deadline)
     else:
@@ -264,24 +312,24 @@ def solve_ik_batch(
     R_t = np.array([p.rotation for p in poses])
     p_t = np.array([p.translation for p in poses])
     seeds = np.broadcast_to(pb.seed, (n, robot.nq))
-    out = refine_batch(pb.chain, R_t, p_t, seeds.copy(), seeds, pb.weights_sq, robot.limits.lower,
+    out = refine_batch(pb.arrays, R_t, p_t, seeds, seeds, pb.weights_sq, robot.limits.lower,
                        robot.limits.upper, tol_pos, tol_rot, lm_settings)
     shared = (time.perf_counter() - t0) / n
     results: list[IKResult] = []
     for i, pose in enumerate(poses):
         if out.inside[i] and out.pos_error[i] <= tol_pos and out.rot_error[i] <= tol_rot:
             ti = time.perf_counter()
-            res = _result(pb, pose, out.Q[i], out.iterations, ti, "improved")
+            res = _result(pb, pose, out.Q[i], int(out.iterations[i]), ti, "improved")
             results.append(IKResult(res.q, res.status, res.pos_error_m, res.rot_error_rad, res.iterations,
                                     shared + res.time_s, "improved"))
         elif not restart_misses:
             ti = time.perf_counter()
-            res = _result(pb, pose, out.Q[i], out.iterations, ti, "improved")
+            res = _result(pb, pose, out.Q[i], int(out.iterations[i]), ti, "improved")
             results.append(IKResult(res.q, res.status, res.pos_error_m, res.rot_error_rad, res.iterations,
                                     shared + res.time_s, "improved"))
         else:
             res = solve_ik(robot, pose, seed=pb.seed, frame=frame, tol_pos=tol_pos, tol_rot=tol_rot,
                            time_budget_s=time_budget_s, rng=rng, lm_settings=lm_settings)
             results.append(IKResult(res.q, res.status, res.pos_error_m, res.rot_error_rad,
-                                    res.iterations + out.iterations, shared + res.time_s, "improved"))
+                                    res.iterations + int(out.iterations[i]), shared + res.time_s, "improved"))
     return results

@@ -7,7 +7,8 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from kinematics.chain import SerialChain, rotation_angles
+from kinematics.chain import SerialChain
+from kinematics.lm import ChainArrays, score
 
 PAPER_PARTICLES = 50
 PAPER_W = (0.9, 0.4)  # Ws, We
@@ -151,19 +152,18 @@ def lexicographic_cost(
 
 @dataclass(frozen=True)
 class SwarmSettings:
-    """Improved swarm: seed-centred initial cloud, constriction coefficients, few iterations (LM does the rest)."""
+    """Improved swarm: a seed-centred cloud scored on the lexicographic cost; its best particles start LM.
+
+    Velocity updates were measured slower than spending the same time in LM restarts (docs/kinematics.md),
+    so the swarm is a scored initialisation: no iterations.
+    """
 
     particles: int = 24
-    iterations: int = 0
-    inertia: float = 0.729  # Clerc–Kennedy constriction values
-    cognitive: float = 1.49
-    social: float = 1.49
-    velocity_clamp_fraction: float = 0.2
-    starts: int = 3  # best distinct pBests handed to LM per restart
+    starts: int = 3  # best particles handed to LM per restart
 
 
 def improved_swarm(
-    chain: SerialChain,
+    chain: ChainArrays,
     base_T_target: pin.SE3,
     seed: np.ndarray,
     lower: np.ndarray,
@@ -174,40 +174,17 @@ def improved_swarm(
     spread: float,
     rng: np.random.Generator,
     settings: SwarmSettings = SwarmSettings(),
-    starts: int = 3,
 ) -> np.ndarray:
-    """Vectorised swarm on the lexicographic cost; returns the `starts` best distinct particles (pBests) for LM.
+    """The `settings.starts` best particles of a cloud N(seed, (spread·range)²) clipped to the limits (uniform if spread ≥ 1).
 
-    The cloud is N(seed, (spread·range)²) clipped to the limits (spread ≥ 1 means uniform), so that
-    early restarts stay near the seed and favour small joint motion.
+    Scored by the compiled lexicographic cost (`lm.score`), so that early restarts stay near the seed
+    and favour small joint motion.
     """
     n, dof = settings.particles, len(seed)
-    span = upper - lower
     if spread >= 1.0:
         X = rng.uniform(lower, upper, size=(n, dof))
     else:
-        X = np.clip(seed + rng.normal(0.0, spread, size=(n, dof)) * span, lower, upper)
-    V = np.zeros((n, dof))
-    v_max = settings.velocity_clamp_fraction * span
-    R_t, p_t = base_T_target.rotation, base_T_target.translation
-
-    def cost(Q: np.ndarray) -> np.ndarray:
-        R, p = chain.forward(Q)
-        D = Q - seed
-        return lexicographic_cost(
-            np.linalg.norm(p - p_t, axis=1), rotation_angles(R_t, R), (D * D) @ weights_sq, tol_pos, tol_rot
-        )
-
-    f = cost(X)
-    p_best, p_best_f = X.copy(), f.copy()
-    for _ in range(settings.iterations):
-        g_best = p_best[int(np.argmin(p_best_f))]
-        r1, r2 = rng.random((n, dof)), rng.random((n, dof))
-        V = settings.inertia * V + settings.cognitive * r1 * (p_best - X) + settings.social * r2 * (g_best - X)
-        V = np.clip(V, -v_max, v_max)
-        X = np.clip(X + V, lower, upper)
-        f = cost(X)
-        improved = f < p_best_f
-        p_best[improved], p_best_f[improved] = X[improved], f[improved]
-    order = np.argsort(p_best_f)
-    return p_best[order[:starts]]
+        X = np.clip(seed + rng.normal(0.0, spread, size=(n, dof)) * (upper - lower), lower, upper)
+    f = score(chain, np.ascontiguousarray(base_T_target.rotation), np.ascontiguousarray(base_T_target.translation),
+              X, seed, weights_sq, tol_pos, tol_rot)
+    return X[np.argsort(f)[: settings.starts]]

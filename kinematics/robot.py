@@ -100,6 +100,7 @@ class TiagoModel:
             self.full_model, [self.full_collision_model], to_lock, locked
         )
         self.data = self.model.createData()
+        self.lock = threading.RLock()  # guards self.data, the scratch data every fk call shares
         self.nq: int = self.model.nq
         self._chain_idx_q = np.array(
             [self.full_model.joints[self._full_joint_id(n)].idx_q for n in self.joint_names]
@@ -184,8 +185,9 @@ class TiagoModel:
         """base_T_frame for chain configuration q (any frame of the model)."""
         fid = self.frame_id(frame)
         q = self.check_configuration(q, within_limits=False)
-        pin.forwardKinematics(self.model, self.data, q)
-        return pin.updateFramePlacement(self.model, self.data, fid).copy()
+        with self.lock:
+            pin.forwardKinematics(self.model, self.data, q)
+            return pin.updateFramePlacement(self.model, self.data, fid).copy()
 
     def base_T_tool(self, q: np.ndarray) -> pin.SE3:
         """base_T_arm_tool_link for chain configuration q."""
