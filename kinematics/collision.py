@@ -20,6 +20,7 @@ Costs are kept low without giving up exactness:
 from __future__ import annotations
 
 import threading
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -29,7 +30,7 @@ import pinocchio as pin
 
 from kinematics.chain import joint_path
 from kinematics.errors import InvalidArgumentError
-from kinematics.robot import TiagoModel, as_se3
+from kinematics.robot import ATTACHED_PREFIX, TiagoModel, as_se3
 from kinematics.trajectory import Trajectory
 
 # The Hey5's safety box is a 0.2 × 0.115 × 0.18 m envelope around the whole hand: it always contains a
@@ -108,6 +109,20 @@ class CollisionReport:
         return "; ".join(parts) or "no contact"
 
 
+def uncached_geometry_data(geometry_model: pin.GeometryModel) -> pin.GeometryData:
+    """GeometryData whose collision requests do not warm-start GJK from the previous call's result.
+
+    Pinocchio enables coal's cached GJK guess; reused across configurations, a stale guess made
+    computeCollisions miss a convex hand link 1.5 mm deep in a box (measured), so every check starts fresh.
+    """
+    data = pin.GeometryData(geometry_model)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the flag is deprecated in favour of gjk_initial_guess, which does not clear it
+        for request in data.collisionRequests:
+            request.enable_cached_gjk_guess = False
+    return data
+
+
 def _box_distance(points: np.ndarray, centre: np.ndarray, rotation: np.ndarray, half: np.ndarray) -> np.ndarray:
     """Distance from points (..., 3) to an oriented box (0 inside)."""
     local = (points - centre) @ rotation
@@ -126,7 +141,11 @@ class RobotGeometry:
         self.robot = robot
         self.ngeoms = gm.ngeoms
         self.names: tuple[str, ...] = tuple(g.name for g in gm.geometryObjects)
-        self.links: tuple[str, ...] = tuple(model.frames[g.parentFrame].name for g in gm.geometryObjects)
+        # a body attached to the robot (a held object) is named for itself, the links for their frames
+        self.attached = np.array([g.name.startswith(ATTACHED_PREFIX) for g in gm.geometryObjects], dtype=bool)
+        self.links: tuple[str, ...] = tuple(
+            f"{g.name[len(ATTACHED_PREFIX):]} (held)" if att else model.frames[g.parentFrame].name
+            for g, att in zip(gm.geometryObjects, self.attached))
         self.joint = np.array([g.parentJoint for g in gm.geometryObjects], dtype=int)
         centres, radii, obb_c, obb_R, obb_h = [], [], [], [], []
         for g in gm.geometryObjects:
@@ -154,7 +173,7 @@ class RobotGeometry:
         self.self_model = gm.copy()
         for a, b in pairs:
             self.self_model.addCollisionPair(pin.CollisionPair(int(a), int(b)))
-        self.self_data = pin.GeometryData(self.self_model)
+        self.self_data = uncached_geometry_data(self.self_model)
         self.data = model.createData()
         self.lock = threading.RLock()
         # joints of robot.chain in order, to place every geometry with one vectorised FK over many q
@@ -223,20 +242,23 @@ class RobotGeometry:
 
     def _self_pairs(self, model: pin.Model, gm: pin.GeometryModel) -> np.ndarray:
         """Pairs that can change and are not in contact at the neutral pose, excluding same/adjacent bodies."""
-        candidates = []
+        candidates, attached = [], []
         for a in range(self.ngeoms):
             for b in range(a + 1, self.ngeoms):
                 ja, jb = int(self.joint[a]), int(self.joint[b])
-                if ja == jb or model.parents[ja] == jb or model.parents[jb] == ja:
-                    continue  # same rigid body (incl. both fixed to the base) or adjacent links
-                candidates.append((a, b))
+                if ja == jb:
+                    continue  # same rigid body (incl. both fixed to the base; a held object and its hand)
+                if self.attached[a] or self.attached[b]:
+                    attached.append((a, b))  # a held object meets every other link, touching at neutral or not
+                elif not (model.parents[ja] == jb or model.parents[jb] == ja):  # adjacent links always touch
+                    candidates.append((a, b))
         probe = gm.copy()
         for a, b in candidates:
             probe.addCollisionPair(pin.CollisionPair(a, b))
-        probe_data = pin.GeometryData(probe)
+        probe_data = uncached_geometry_data(probe)
         pin.computeCollisions(model, model.createData(), probe, probe_data, pin.neutral(model), False)
         kept = [pair for pair, res in zip(candidates, probe_data.collisionResults) if not res.isCollision()]
-        return np.array(kept, dtype=int).reshape(-1, 2)
+        return np.array(kept + attached, dtype=int).reshape(-1, 2)
 
     # --- per configuration ----------------------------------------------------------------------
     def sphere_centres(self, Q: np.ndarray) -> np.ndarray:
@@ -334,7 +356,7 @@ class CollisionScene:
         self._world_sweep = geo.sweep[self._world_geom]
         self._self_sweep = geo.pair_sweep[self._self_index]
         self.geometry_model = gm
-        self._geometry_data = pin.GeometryData(gm)
+        self._geometry_data = uncached_geometry_data(gm)
         self._data = self.robot.model.createData()
 
     # --- bounds ----------------------------------------------------------------------------------

@@ -1,4 +1,14 @@
-"""Two-phase cup grasp (approach → grasp) for the Hey5 hand, and the search for a base pose it works from."""
+"""The whole Hey5 grasp and placement, each motion a collision-checked quintic, and the search for a base pose.
+
+A grasp (`plan_grasp`) runs from the arm's current configuration: reach (start → pre-grasp, hand open
+in its pre-shape), approach (pre-grasp → grasp, fingers sliding past the object), the fingers closed
+to contact (`hand.close_to_contact`, coal distance), lift, carry. Until the fingers close the object is
+an obstacle like the furniture; from then on it is part of the robot (a body attached to the grasp
+frame, checked against the home and the robot's other links). A placement (`plan_place`) is the same
+in reverse: reach the pre-place pose with the object held, insert, lower, open the hand, retreat;
+the receptacle's walls and door are obstacles throughout. Every segment is checked densely (no point
+of a geometry that could touch something moves more than max_sweep_m between two checks).
+"""
 
 from __future__ import annotations
 
@@ -6,19 +16,56 @@ import math
 from dataclasses import dataclass
 from typing import Callable, Sequence
 
+import coal
 import numpy as np
 import pinocchio as pin
 
 from kinematics.chain import joint_path
 from kinematics.collision import DEFAULT_MAX_SWEEP_M, CollisionReport, CollisionScene, WorldObstacle
 from kinematics.errors import InvalidArgumentError
+from kinematics.hand import MOTORS, OPEN, Closing, HandPosture, close_to_contact, finger_joints, posed
 from kinematics.ik import IKResult, solve_ik, solve_ik_batch
-from kinematics.robot import TiagoModel, as_se3, world_T_base
+from kinematics.robot import Attached, TiagoModel, as_se3, world_T_base
 from kinematics.trajectory import Trajectory, quintic_trajectory
 
-GRASP_FRAME = "hand_grasping_frame"  # 0.13 m in front of the palm; its x axis points out of the fingers
+GRASP_FRAME = "hand_grasping_frame"  # at the finger bases; x out of the fingers, y the palm normal, z across them
 BASE_RADIUS_M = 0.27  # PMB2 footprint (base.stl is 0.527 × 0.520 m)
 SHOULDER_FRAME = "arm_1_link"
+# The default start and the pose the arm folds to between motions: raised in front of the body
+# (hand_grasping_frame 0.35 m ahead of the base centre, 0.06 m right, 1.12 m high, fingers forward), above
+# table tops. TIAGo's own "home" tuck (0.20, -1.34, -0.20, 1.94, -1.57, 1.37, 0) puts the model's extended
+# little finger into the torso's hull, and joint-space lines from a low tuck swing the elbow into a table
+# 0.5 m ahead (measured on the tests' scene).
+READY_CONFIGURATION: tuple[float, ...] = (0.86, 0.101, -3.142, 1.591, 0.936, -1.277, -1.104)
+# The open hand's collision geometry spans, in the grasp frame, y ≤ 0.007 m (thumb and palm front) and
+# z from −0.084 m (little finger) to +0.114 m (thumb). The object's near face stands this far along y:
+PALM_CLEARANCE_M = 0.012
+# and the grasp frame sits this high above the object's bottom (spread axis up / down), so the open
+# fingers clear the object's support by 1 cm.
+FINGER_BELOW_M = (0.095, 0.125)
+LIFT_M = 0.05
+# Carry poses tried in turn (hand_grasping_frame in the base frame, fingers forward): the held object high
+# (above table and microwave tops) and near the body, for driving; the fallback carry pose is the grasp
+# lifted by LIFT_M + CARRY_RAISE_M and pulled back by the approach distance.
+CARRY_POSITIONS: tuple[tuple[float, float, float], ...] = ((0.35, -0.25, 1.20), (0.30, -0.30, 1.15), (0.40, -0.20, 1.10))
+CARRY_RAISE_M = 0.10
+HELD_MARGIN_M = 0.001  # the held box is this much smaller per side: it rests on its support without penetrating
+# A reach whose straight joint line collides goes through the pre-pose raised and pulled back by one of
+# these (m, m), tried in turn.
+VIA_OFFSETS: tuple[tuple[float, float], ...] = ((0.10, 0.15), (0.0, 0.15), (0.20, 0.25), (0.10, 0.0))
+VIA_CONTINUITY_RAD = 0.5
+# An insertion follows its straight line: a waypoint every LINE_STEP_M, each IK within this step of the last.
+LINE_STEP_M = 0.05
+LINE_CONTINUITY_RAD = 0.2
+# A placement inserts the object this high above its spot (a microwave's cavity leaves the hand 8 mm),
+# then lowers it.
+PLACE_HOVER_M = 0.005
+VIA_CONTINUITY_RAD = 0.5
+# An insertion follows its straight line: a waypoint every LINE_STEP_M, each IK within this step of the last.
+LINE_STEP_M = 0.05
+LINE_CONTINUITY_RAD = 0.2
+# A grasp holds when the fingers of this many of the 3 motors touch the object (force closure is not analysed).
+MIN_TOUCHING_MOTORS = 2
 
 
 @dataclass(frozen=True)
@@ -62,12 +109,35 @@ class BasePose:
 
 
 @dataclass(frozen=True)
-class GraspPlan:
-    """Outcome of plan_grasp: ok, why not, the two poses, their IK, the approach → grasp trajectory, collisions.
+class Segment:
+    """One collision-checked quintic of a plan, with the hand posture and the held object during it."""
 
+    name: str
+    trajectory: Trajectory
+    collision: CollisionReport
+    hand: HandPosture
+    held: str | None = None
+
+
+@dataclass(frozen=True)
+class Hold:
+    """What the hand holds after a grasp: the object, grasp_T_object and the closed posture."""
+
+    obj: GraspObject
+    grasp_T_object: pin.SE3
+    posture: HandPosture
+
+
+@dataclass(frozen=True)
+class GraspPlan:
+    """Outcome of plan_grasp / plan_place / plan_touch: ok, why not, the poses, their IK, the checked segments.
+
+    segments: every motion in order (reach [via], approach, lift, carry for a grasp; reach, insert,
+    lower, retreat for a placement); trajectory / collision: the approach → grasp segment and the
+    report over all segments (their configuration and pair-test counts summed); closing: the fingers'
+    contact; hold: what the hand holds at the end (None after a placement); q_end: the arm at the end.
     candidate: index into GRASP_CANDIDATES of the plan (the one that worked, or the failure reported);
-    obstacles_in_reach: names of the obstacles some robot geometry could reach from the base pose (the
-    others cannot touch the robot and were not checked).
+    obstacles_in_reach: names of the obstacles some robot geometry could reach from the base pose.
     """
 
     ok: bool
@@ -83,31 +153,52 @@ class GraspPlan:
     shoulder_distance_m: float | None = None
     arm_reach_m: float | None = None
     obstacles_in_reach: tuple[str, ...] = ()
+    segments: tuple[Segment, ...] = ()
+    closing: Closing | None = None
+    hold: Hold | None = None
+    q_start: np.ndarray | None = None
+    q_end: np.ndarray | None = None
+    kind: str = "grasp"
+
+
+def _footprint_half(obj: GraspObject, direction: np.ndarray) -> float:
+    """Half-extent of the object's footprint along a horizontal unit direction."""
+    c, s = math.cos(obj.yaw), math.sin(obj.yaw)
+    return 0.5 * (abs(c * direction[0] + s * direction[1]) * obj.size_xyz[0]
+                  + abs(-s * direction[0] + c * direction[1]) * obj.size_xyz[1])
 
 
 def side_grasp_poses(obj: GraspObject, base_pose: BasePose, *, approach_distance: float = 0.10,
-                     azimuth_offset: float = 0.0, flip: bool = False) -> tuple[pin.SE3, pin.SE3]:
-    """(world_T_approach, world_T_grasp) of hand_grasping_frame for a horizontal side grasp.
+                     azimuth_offset: float = 0.0, flip: bool = False,
+                     heading: float | None = None) -> tuple[pin.SE3, pin.SE3]:
+    """(world_T_approach, world_T_grasp) of hand_grasping_frame for a side grasp with the palm beside the object.
 
-    The grasp frame sits on the object's vertical axis at half its height; its x axis (out of the
-    fingers) is horizontal, pointing from the robot to the object, turned by azimuth_offset about the
-    vertical; the fingers' spread axis (y) is vertical (down, or up if flip), as for a cup held from the
-    side. The approach pose is approach_distance back along x.
+    The fingers (x) point horizontally from the robot towards the object, turned by azimuth_offset about
+    the vertical; their spread axis (z) is vertical (up, or down if flip), so the palm normal (y) is
+    horizontal and the object's near face is PALM_CLEARANCE_M along it. The grasp frame is
+    FINGER_BELOW_M above the object's bottom (as low as the fingers allow). The approach pose
+    is approach_distance back along x: the open fingers slide past the object's side, not into it.
+    heading: the fingers' direction (world yaw, before azimuth_offset) instead of base → object, e.g. into
+    a receptacle's opening.
     """
     centre = obj.world_T_center().translation
-    heading = math.atan2(obj.y - base_pose.y, obj.x - base_pose.x) + azimuth_offset
+    base_heading = math.atan2(obj.y - base_pose.y, obj.x - base_pose.x) if heading is None else heading
+    heading = base_heading + azimuth_offset
     x_axis = np.array([math.cos(heading), math.sin(heading), 0.0])
-    y_axis = np.array([0.0, 0.0, 1.0 if flip else -1.0])
-    R = np.column_stack([x_axis, y_axis, np.cross(x_axis, y_axis)])
-    grasp = pin.SE3(R, centre.copy())
-    approach = pin.SE3(R, centre - approach_distance * x_axis)
-    return approach, grasp
+    z_axis = np.array([0.0, 0.0, -1.0 if flip else 1.0])
+    y_axis = np.cross(z_axis, x_axis)
+    R = np.column_stack([x_axis, y_axis, z_axis])
+    offset = _footprint_half(obj, y_axis) + PALM_CLEARANCE_M
+    height = obj.z + FINGER_BELOW_M[int(flip)]
+    p = np.array([centre[0], centre[1], height]) - offset * y_axis
+    grasp = pin.SE3(R, p)
+    return pin.SE3(R, p - approach_distance * x_axis), grasp
 
 
 GRASP_CANDIDATES: tuple[tuple[float, bool], ...] = tuple(
     (az, flip) for az in (0.0, -0.4, 0.4, -0.8, 0.8) for flip in (False, True)
 )
-QUICK_IK_BUDGET_S = 0.002  # first pass: LM from the seed converges in ~1-2 ms when the pose is reachable
+QUICK_IK_BUDGET_S = 0.002  # first pass: LM from the seed converges in well under 1 ms when the pose is reachable
 IK_RETRIES = 3  # second pass: the full budget for this many of the closest IK misses
 
 
@@ -151,78 +242,168 @@ def _ik_reason(what: str, obj: GraspObject, distance: float, ik: IKResult) -> st
             f"{ik.pos_error_m * 1000:.0f} mm / {ik.rot_error_rad:.2f} rad")
 
 
-def plan_grasp(
-    robot: TiagoModel,
-    obj: GraspObject,
-    base_pose: BasePose,
-    *,
-    obstacles: Sequence[WorldObstacle] = (),
-    q_current: np.ndarray | None = None,
-    approach_distance: float = 0.10,
-    rate_hz: float = 50.0,
-    velocity_scale: float = 0.5,
-    time_budget_s: float = 0.05,
-    quick_budget_s: float = QUICK_IK_BUDGET_S,
-    ik_retries: int = IK_RETRIES,
-    max_sweep_m: float = DEFAULT_MAX_SWEEP_M,
-) -> GraspPlan:
-    """Approach and grasp poses for obj seen from base_pose, IK for both, and a collision-free quintic approach → grasp.
+def holding(robot: TiagoModel, hold: Hold) -> TiagoModel:
+    """The robot with its fingers at the hold's posture and the held box attached to the grasp frame."""
+    size = tuple(max(s - 2 * HELD_MARGIN_M, 1e-4) for s in hold.obj.size_xyz)
+    T = hold.grasp_T_object
+    key = (f"hand:{hold.posture.key}|held:{hold.obj.name}:{size}:"
+           f"{np.round(T.homogeneous, 6).tobytes().hex()}")
+    return robot.variant(key, finger_joints(robot, hold.posture),
+                         (Attached(hold.obj.name, GRASP_FRAME, T, coal.Box(*size)),))
 
-    obstacles: world furniture (e.g. the table the cup stands on); the grasped object itself is not an
-    obstacle (the hand must touch it). Obstacles out of every robot geometry's reach are dropped.
-    q_current seeds the approach IK (default mid-range); the grasp IK is seeded with the approach
-    solution. Candidate grasps (GRASP_CANDIDATES) turn the approach direction about the object's axis
-    (0, ±0.4, ±0.8 rad) and flip the hand; they are tried one at a time and the first fully valid one
-    is returned: approach and grasp IK with quick_budget_s each, the quintic, then the dense robot-vs-
-    world and self-collision check (no robot point that could touch anything moves more than
-    max_sweep_m between two checked configurations; both end poses fully checked). If no candidate
-    works, the ik_retries candidates whose IK came closest get time_budget_s per IK.
 
-    A grasp centre farther from the shoulder than the arm's reach bound (`arm_reach`) fails at once.
-    On failure `ok` is False and `reason` says why, e.g. "unreachable: cup is 1.31 m from the shoulder,
-    beyond the arm's 0.96 m reach", "unreachable: grasp pose of cup 0.90 m from the shoulder, best IK
-    error 12 mm / 0.10 rad", "collision at sample 12 of the approach: arm_4_link with table1" or
-    "self-collision at sample 3 of the approach: arm_7_link with torso_lift_link". A collision is
-    reported in preference to an IK miss (the pose was reachable).
+class _Planner:
+    """Shared machinery of plan_grasp / plan_place / plan_touch for one robot, base pose and obstacle set."""
+
+    def __init__(self, robot: TiagoModel, base_pose: BasePose, obstacles: Sequence[WorldObstacle], *, rate_hz: float,
+                 velocity_scale: float, max_sweep_m: float) -> None:
+        self.robot, self.base_pose, self.w_T_b = robot, base_pose, base_pose.world_T_base()
+        self.obstacles = tuple(obstacles)
+        self.rate_hz, self.velocity_scale, self.max_sweep_m = rate_hz, velocity_scale, max_sweep_m
+        self._scenes: dict[tuple, CollisionScene] = {}
+
+    def scene(self, robot: TiagoModel, extra: tuple[WorldObstacle, ...] = ()) -> CollisionScene:
+        key = (id(robot), tuple(o.name for o in extra))
+        if key not in self._scenes:
+            self._scenes[key] = CollisionScene(robot, self.w_T_b, self.obstacles + extra)
+        return self._scenes[key]
+
+    def ik(self, world_T_target: pin.SE3, seed: np.ndarray, budget: float) -> IKResult:
+        return solve_ik(self.robot, self.w_T_b.actInv(world_T_target), seed=seed, frame=GRASP_FRAME,
+                        time_budget_s=budget)
+
+    def segment(self, name: str, scene: CollisionScene, q_a: np.ndarray, q_b: np.ndarray, hand: HandPosture,
+                held: str | None) -> Segment:
+        """The quintic q_a → q_b, checked along its path (`check_quintic`)."""
+        trajectory = quintic_trajectory(self.robot, q_a, q_b, rate_hz=self.rate_hz, velocity_scale=self.velocity_scale)
+        return Segment(name, trajectory, check_quintic(scene, trajectory, self.max_sweep_m), hand, held)
+
+
+def check_quintic(scene: CollisionScene, trajectory: Trajectory, max_sweep_m: float = DEFAULT_MAX_SWEEP_M,
+                  knot_sweep_m: float = 0.05) -> CollisionReport:
+    """check_path over a rest-to-rest quintic's path, with knots every knot_sweep_m of sweep rather than every sample.
+
+    A quintic's samples all lie on the joint-space line start → goal, so checking that line at knots
+    is checking the same configurations (check_path subdivides to max_sweep_m between the knots);
+    knots only keep its bounding-volume culling tight. `sample` is the first trajectory sample at or
+    after the first contact.
     """
-    _, reach = arm_reach(robot)
-    distance = shoulder_distance(robot, obj, base_pose)
-    info = {"shoulder_distance_m": distance, "arm_reach_m": reach}
-    if distance > reach:
-        return GraspPlan(False, f"unreachable: {obj.name} is {distance:.2f} m from the shoulder, beyond the arm's "
-                                f"{reach:.2f} m reach", base_pose, **info)
-    w_T_b = base_pose.world_T_base()
-    seed = robot.mid_configuration() if q_current is None else robot.check_configuration(q_current)
-    scene: CollisionScene | None = None
+    q_a, q_b = trajectory.start, trajectory.goal
+    delta = q_b - q_a
+    n = max(2, int(math.ceil(scene.sweep_bound(q_a, q_b) / knot_sweep_m)) + 1)
+    s = np.linspace(0.0, 1.0, n)
+    report = scene.check_path(q_a + s[:, None] * delta, max_sweep_m=max_sweep_m)
+    if report.sample is None:
+        return report
+    norm = float(delta @ delta)
+    progress = (trajectory.positions - q_a) @ delta / norm if norm > 0 else np.ones(len(trajectory))
+    hit = s[report.sample] - (1.0 / (n - 1) if report.sample > 0 else 0.0)  # the contact lies within the knot interval
+    k = int(np.searchsorted(progress, hit - 1e-12))
+    return CollisionReport(report.contacts, min(k, len(trajectory) - 1), report.checked_configurations,
+                           report.max_sweep_m, report.pair_checks)
 
-    def attempt(k: int, budget: float) -> tuple[GraspPlan, float | None]:
-        """Candidate k: (plan, IK error if an IK failed else None)."""
-        nonlocal scene
-        az, flip = GRASP_CANDIDATES[k]
-        w_a, w_g = side_grasp_poses(obj, base_pose, approach_distance=approach_distance, azimuth_offset=az, flip=flip)
-        approach = solve_ik(robot, w_T_b.actInv(w_a), seed=seed, frame=GRASP_FRAME, time_budget_s=budget)
-        if not approach.success:
-            return GraspPlan(False, _ik_reason("approach", obj, distance, approach), base_pose, w_a, w_g, approach,
-                             candidate=k, **info), approach.pos_error_m
-        grasp = solve_ik(robot, w_T_b.actInv(w_g), seed=approach.q, frame=GRASP_FRAME, time_budget_s=budget)
-        if not grasp.success:
-            return GraspPlan(False, _ik_reason("grasp", obj, distance, grasp), base_pose, w_a, w_g, approach, grasp,
-                             candidate=k, **info), grasp.pos_error_m
-        if scene is None:
-            scene = CollisionScene(robot, w_T_b, tuple(obstacles))
-        near = tuple(o.name for o in scene.obstacles_in_reach)
-        trajectory = quintic_trajectory(robot, approach.q, grasp.q, rate_hz=rate_hz, velocity_scale=velocity_scale)
-        report = scene.check_trajectory(trajectory, max_sweep_m=max_sweep_m)
-        if report.in_collision:
-            what = "self-collision" if report.self_collision else "collision"
-            return GraspPlan(False, f"{what} at sample {report.sample} of the approach: {report.summary()}", base_pose,
-                             w_a, w_g, approach, grasp, trajectory, report, k, obstacles_in_reach=near, **info), None
-        return GraspPlan(True, "ok", base_pose, w_a, w_g, approach, grasp, trajectory, report, k,
-                         obstacles_in_reach=near, **info), None
 
+def _failed_segment(seg: Segment) -> str:
+    report = seg.collision
+    what = "self-collision" if report.self_collision else "collision"
+    return f"{what} at sample {report.sample} of the {seg.name}: {report.summary()}"
+
+
+def _total(segments: Sequence[Segment]) -> CollisionReport:
+    contacts = next((s.collision.contacts for s in segments if s.collision.in_collision), ())
+    return CollisionReport(contacts, None, sum(s.collision.checked_configurations for s in segments),
+                           max((s.collision.max_sweep_m for s in segments), default=0.0),
+                           sum(s.collision.pair_checks for s in segments))
+
+
+def _start_check(pl: _Planner, scene: CollisionScene, q: np.ndarray, base: BasePose, info: dict,
+                 kind: str) -> GraspPlan | None:
+    report = scene.check(q)
+    if not report.in_collision:
+        return None
+    what = "self-collision" if report.self_collision else "collision"
+    return GraspPlan(False, f"start configuration in {what}: {report.describe()}", base, collision=report,
+                     q_start=q, kind=kind, **info)
+
+
+def _reach_segments(pl: _Planner, scene: CollisionScene, q0: np.ndarray, world_T_pre: pin.SE3, q_pre: np.ndarray,
+                    hand: HandPosture, held: str | None, budget: float) -> list[Segment]:
+    """start → pre-pose as one quintic; if that collides, through a waypoint: the pre-pose raised and pulled
+    back (away from the object, out of a receptacle) by each of VIA_OFFSETS in turn.
+
+    A waypoint's IK is seeded with the pre-pose's (continuity VIA_CONTINUITY_RAD, so the last leg is a
+    short move); the direct segment is reported if no waypoint gives two collision-free legs.
+    """
+    direct = pl.segment("reach", scene, q0, q_pre, hand, held)
+    if not direct.collision.in_collision:
+        return [direct]
+    x = world_T_pre.rotation[:, 0]
+    vias = []
+    for raise_m, back_m in VIA_OFFSETS:
+        waypoint = _shifted(world_T_pre, np.array([0.0, 0.0, raise_m]) - back_m * x)
+        via = solve_ik(pl.robot, pl.w_T_b.actInv(waypoint), seed=q_pre, frame=GRASP_FRAME, time_budget_s=budget,
+                       continuity=VIA_CONTINUITY_RAD)
+        if via.success:
+            vias.append(via.q)
+    for via in vias:
+        first = pl.segment("reach (to a waypoint)", scene, q0, via, hand, held)
+        if first.collision.in_collision:
+            continue
+        second = pl.segment("reach (on to the pre-pose)", scene, via, q_pre, hand, held)
+        if not second.collision.in_collision:
+            return [first, second]
+    return [direct]
+
+
+def _line_segments(pl: _Planner, name: str, scene: CollisionScene, q_a: np.ndarray, w_a: pin.SE3, w_b: pin.SE3,
+                   hand: HandPosture, held: str | None, budget: float) -> tuple[list[Segment], IKResult | None]:
+    """The hand moved along the straight line w_a → w_b (same orientation): IK every LINE_STEP_M in path-following
+    mode (seed the previous, continuity LINE_CONTINUITY_RAD), one quintic per step; (segments, last IK or the miss)."""
+    n = max(1, int(math.ceil(np.linalg.norm(w_b.translation - w_a.translation) / LINE_STEP_M)))
+    segments, q, ik = [], q_a, None
+    for k in range(1, n + 1):
+        w = pin.SE3(w_b.rotation, w_a.translation + (w_b.translation - w_a.translation) * k / n)
+        ik = solve_ik(pl.robot, pl.w_T_b.actInv(w), seed=q, frame=GRASP_FRAME, time_budget_s=budget,
+                      continuity=LINE_CONTINUITY_RAD)
+        if not ik.success:
+            return segments, ik
+        segments.append(pl.segment(name if n == 1 else f"{name} ({k}/{n})", scene, q, ik.q, hand, held))
+        q = ik.q
+    return segments, ik
+
+
+def _carry_segment(pl: _Planner, scene: CollisionScene, q_lift: np.ndarray, w_grasp: pin.SE3, approach_distance: float,
+                   hand: HandPosture, held: str, budget: float) -> Segment:
+    """lift → READY_CONFIGURATION with the object; if that collides, a carry pose near the body, the object
+    held high (CARRY_POSITIONS, fingers forward); if none is reachable and collision-free, the lifted grasp
+    pose raised by CARRY_RAISE_M and pulled back."""
+    ready = pl.segment("carry", scene, q_lift, np.array(READY_CONFIGURATION), hand, held)
+    if not ready.collision.in_collision:
+        return ready
+    up = 1.0 if w_grasp.rotation[2, 2] > 0 else -1.0  # the hold keeps the hand's spread axis vertical
+    R = np.column_stack([[1.0, 0.0, 0.0], [0.0, up, 0.0], [0.0, 0.0, up]])
+    for xyz in CARRY_POSITIONS:
+        ik = solve_ik(pl.robot, pin.SE3(R, np.array(xyz)), seed=q_lift, frame=GRASP_FRAME, time_budget_s=budget)
+        if ik.success:
+            seg = pl.segment("carry", scene, q_lift, ik.q, hand, held)
+            if not seg.collision.in_collision:
+                return seg
+    w_c = _shifted(w_grasp, np.array([0.0, 0.0, LIFT_M + CARRY_RAISE_M]) - approach_distance * w_grasp.rotation[:, 0])
+    back = pl.ik(w_c, q_lift, budget)
+    return pl.segment("carry", scene, q_lift, back.q if back.success else q_lift, hand, held)
+
+
+def _shifted(M: pin.SE3, world_offset: np.ndarray) -> pin.SE3:
+    return pin.SE3(M.rotation, M.translation + world_offset)
+
+
+def _candidates(attempt: Callable[[int, float], tuple[GraspPlan, float | None]], obj: GraspObject, base_pose: BasePose,
+                info: dict, quick_budget_s: float, time_budget_s: float, ik_retries: int,
+                indices: Sequence[int] = tuple(range(len(GRASP_CANDIDATES)))) -> GraspPlan:
+    """Try the grasp candidates (indices) with the quick IK budget, then the closest IK misses with the full budget."""
     collision_failure: GraspPlan | None = None
     misses: list[tuple[float, int, GraspPlan]] = []
-    for k in range(len(GRASP_CANDIDATES)):
+    for k in indices:
         plan, error = attempt(k, min(quick_budget_s, time_budget_s))
         if plan.ok:
             return plan
@@ -243,6 +424,268 @@ def plan_grasp(
                 best_miss = plan
     return collision_failure or best_miss or GraspPlan(False, f"unreachable: no grasp candidate for {obj.name}",
                                                        base_pose, **info)
+
+
+def plan_grasp(
+    robot: TiagoModel,
+    obj: GraspObject,
+    base_pose: BasePose,
+    *,
+    obstacles: Sequence[WorldObstacle] = (),
+    q_current: np.ndarray | None = None,
+    approach_distance: float = 0.10,
+    rate_hz: float = 50.0,
+    velocity_scale: float = 0.5,
+    time_budget_s: float = 0.05,
+    quick_budget_s: float = QUICK_IK_BUDGET_S,
+    ik_retries: int = IK_RETRIES,
+    max_sweep_m: float = DEFAULT_MAX_SWEEP_M,
+    touch: bool = False,
+    heading: float | None = None,
+) -> GraspPlan:
+    """The whole grasp of obj from base_pose: reach, approach, close the fingers to contact, lift, carry.
+
+    obstacles: the home's boxes (e.g. the table the object stands on); the object itself is added as
+    an obstacle for every configuration before contact, and after the fingers close it is held (part
+    of the robot). q_current: the arm's configuration now (default READY_CONFIGURATION); it is checked
+    first and a start in collision fails with the links named. Candidate grasps (GRASP_CANDIDATES)
+    turn the approach about the vertical (0, ±0.4, ±0.8 rad) and flip the hand; each is tried in turn
+    (IK with quick_budget_s, then every segment checked), the ik_retries closest IK misses again with
+    time_budget_s. The fingers must close onto the object with the fingers of MIN_TOUCHING_MOTORS motors
+    in contact (coal distance ≤ hand.CONTACT_M); a closed hand touching anything else fails.
+
+    heading: the fingers' direction (world yaw) the candidates turn about, e.g. into an open container
+    (`opening_heading`); default base → object.
+
+    touch=True plans a reach for a handle or button instead: reach and approach, the target is not an
+    obstacle, no closing; the arm then returns to READY_CONFIGURATION (or stays at the approach pose if
+    that return collides).
+
+    On failure `ok` is False and `reason` says why, e.g. "unreachable: cup is 1.31 m from the shoulder,
+    beyond the arm's 0.96 m reach", "start configuration in collision: arm_4_link with table2",
+    "collision at sample 12 of the approach: arm_4_link with table1" or "the fingers close without
+    touching cup". A collision is reported in preference to an IK miss (the pose was reachable).
+    """
+    _, reach = arm_reach(robot)
+    distance = shoulder_distance(robot, obj, base_pose)
+    info = {"shoulder_distance_m": distance, "arm_reach_m": reach}
+    kind = "touch" if touch else "grasp"
+    if distance > reach:
+        return GraspPlan(False, f"unreachable: {obj.name} is {distance:.2f} m from the shoulder, beyond the arm's "
+                                f"{reach:.2f} m reach", base_pose, kind=kind, **info)
+    q0 = np.array(READY_CONFIGURATION) if q_current is None else robot.check_configuration(q_current)
+    pl = _Planner(robot, base_pose, obstacles, rate_hz=rate_hz, velocity_scale=velocity_scale, max_sweep_m=max_sweep_m)
+    open_hand = posed(robot, OPEN)
+    before = pl.scene(open_hand, () if touch else (obj.as_obstacle(),))
+    failed = _start_check(pl, before, q0, base_pose, info, kind)
+    if failed is not None:
+        return failed
+    up = np.array([0.0, 0.0, 1.0])
+
+    def attempt(k: int, budget: float) -> tuple[GraspPlan, float | None]:
+        """Candidate k: (plan, IK error if an IK failed else None)."""
+        az, flip = GRASP_CANDIDATES[k]
+        w_a, w_g = side_grasp_poses(obj, base_pose, approach_distance=approach_distance, azimuth_offset=az, flip=flip,
+                                    heading=heading)
+        common = dict(base_pose=base_pose, world_T_approach=w_a, world_T_grasp=w_g, candidate=k, q_start=q0,
+                      kind=kind, **info)
+        approach = pl.ik(w_a, q0, budget)
+        if not approach.success:
+            return GraspPlan(False, _ik_reason("approach", obj, distance, approach), approach_ik=approach,
+                             **common), approach.pos_error_m
+        grasp = pl.ik(w_g, approach.q, budget)
+        if not grasp.success:
+            return GraspPlan(False, _ik_reason("grasp", obj, distance, grasp), approach_ik=approach, grasp_ik=grasp,
+                             **common), grasp.pos_error_m
+        near = tuple(o.name for o in before.obstacles_in_reach)
+        common.update(approach_ik=approach, grasp_ik=grasp, obstacles_in_reach=near)
+        segments = _reach_segments(pl, before, q0, w_a, approach.q, OPEN, None, budget)
+        segments.append(pl.segment("approach", before, approach.q, grasp.q, OPEN, None))
+        bad = next((s for s in segments if s.collision.in_collision), None)
+        if bad is not None:
+            return GraspPlan(False, _failed_segment(bad), trajectory=segments[-1].trajectory, collision=bad.collision,
+                             segments=tuple(segments), **common), None
+        if touch:  # the arm then folds back to the ready pose (kept at the approach pose if that collides)
+            back = pl.segment("return", before, grasp.q, np.array(READY_CONFIGURATION), OPEN, None)
+            last = (back,) if not back.collision.in_collision else ()
+            return GraspPlan(True, "ok", trajectory=segments[-1].trajectory, collision=_total(segments),
+                             segments=tuple(segments) + last, q_end=last[0].trajectory.goal if last else approach.q,
+                             **common), None
+        closing = close_to_contact(robot, pl.w_T_b, grasp.q, coal.Box(*obj.size_xyz), obj.world_T_center())
+        if len(closing.contacts) < MIN_TOUCHING_MOTORS:
+            mm = ", ".join(f"{m.split('_')[1]} {d * 1000:.0f} mm" for m, d in zip(MOTORS, closing.distance_m))
+            return GraspPlan(False, f"the fingers close without holding {obj.name} (the fingers of "
+                                    f"{MIN_TOUCHING_MOTORS} motors must touch it; closest: {mm})", trajectory=segments[-1].trajectory, collision=_total(segments),
+                             segments=tuple(segments), closing=closing, **common), None
+        hold = Hold(obj, w_g.actInv(obj.world_T_center()), closing.posture)
+        held_robot = holding(robot, hold)
+        after = pl.scene(held_robot)
+        closed = after.check(grasp.q)
+        if closed.in_collision:
+            return GraspPlan(False, f"the closed hand collides at the grasp: {closed.describe()}",
+                             trajectory=segments[-1].trajectory, collision=closed, segments=tuple(segments),
+                             closing=closing, **common), None
+        lift = pl.ik(_shifted(w_g, LIFT_M * up), grasp.q, budget)
+        if not lift.success:
+            return GraspPlan(False, _ik_reason("lift", obj, distance, lift), trajectory=segments[-1].trajectory,
+                             segments=tuple(segments), closing=closing, **common), lift.pos_error_m
+        segments.append(pl.segment("lift", after, grasp.q, lift.q, closing.posture, obj.name))
+        segments.append(_carry_segment(pl, after, lift.q, w_g, approach_distance, closing.posture, obj.name, budget))
+        bad = next((s for s in segments if s.collision.in_collision), None)
+        ok = bad is None
+        return GraspPlan(ok, "ok" if ok else _failed_segment(bad), trajectory=segments[len(segments) - 3].trajectory,
+                         collision=_total(segments) if ok else bad.collision, segments=tuple(segments),
+                         closing=closing, hold=hold, q_end=segments[-1].trajectory.goal, **common), None
+
+    return _candidates(attempt, obj, base_pose, info, quick_budget_s, time_budget_s, ik_retries)
+
+
+def plan_place(
+    robot: TiagoModel,
+    hold: Hold,
+    spot: GraspObject,
+    base_pose: BasePose,
+    *,
+    obstacles: Sequence[WorldObstacle] = (),
+    q_current: np.ndarray | None = None,
+    heading: float | None = None,
+    approach_distance: float = 0.10,
+    rate_hz: float = 50.0,
+    velocity_scale: float = 0.5,
+    time_budget_s: float = 0.05,
+    quick_budget_s: float = QUICK_IK_BUDGET_S,
+    ik_retries: int = IK_RETRIES,
+    max_sweep_m: float = DEFAULT_MAX_SWEEP_M,
+) -> GraspPlan:
+    """Put the held object at `spot` (its box at the placed pose): reach, insert, lower, open the hand, retreat.
+
+    The object is held (part of the robot) until the hand opens at the place pose; then it is an
+    obstacle at the spot for the retreat. obstacles must hold the receptacle's walls and door (e.g.
+    `receptacle_walls`): the object and the hand may pass through neither. The hand turns with the
+    same candidates as plan_grasp, about `heading` (world yaw of the fingers; default base → spot; for a
+    receptacle the inward normal of its opening, `opening_heading`); the object keeps its place in the
+    hand. q_current: the arm now (default READY_CONFIGURATION).
+    """
+    _, reach = arm_reach(robot)
+    distance = shoulder_distance(robot, spot, base_pose)
+    info = {"shoulder_distance_m": distance, "arm_reach_m": reach}
+    if distance > reach:
+        return GraspPlan(False, f"unreachable: the spot for {spot.name} is {distance:.2f} m from the shoulder, beyond "
+                                f"the arm's {reach:.2f} m reach", base_pose, kind="place", **info)
+    q0 = np.array(READY_CONFIGURATION) if q_current is None else robot.check_configuration(q_current)
+    pl = _Planner(robot, base_pose, obstacles, rate_hz=rate_hz, velocity_scale=velocity_scale, max_sweep_m=max_sweep_m)
+    held_robot = holding(robot, hold)
+    during = pl.scene(held_robot)
+    failed = _start_check(pl, during, q0, base_pose, info, "place")
+    if failed is not None:
+        return failed
+    after = pl.scene(posed(robot, OPEN), (spot.as_obstacle(),))
+    up = np.array([0.0, 0.0, 1.0])
+    obj_T_grasp = hold.grasp_T_object.inverse()
+
+    def attempt(k: int, budget: float) -> tuple[GraspPlan, float | None]:
+        az, flip = GRASP_CANDIDATES[k]
+        _, w_nominal = side_grasp_poses(spot, base_pose, azimuth_offset=az, flip=flip, heading=heading)
+        # the hand's heading from the candidate, the object where the hold puts it relative to the hand
+        w_obj = pin.SE3(w_nominal.rotation @ hold.grasp_T_object.rotation, spot.world_T_center().translation)
+        w_place = w_obj * obj_T_grasp
+        x = w_place.rotation[:, 0]
+        w_above = _shifted(w_place, PLACE_HOVER_M * up)
+        w_pre = _shifted(w_above, -approach_distance * x)
+        common = dict(base_pose=base_pose, world_T_approach=w_pre, world_T_grasp=w_place, candidate=k, q_start=q0,
+                      kind="place", **info)
+        pre = pl.ik(w_pre, q0, budget)
+        if not pre.success:
+            return GraspPlan(False, _ik_reason("pre-place", spot, distance, pre), approach_ik=pre,
+                             **common), pre.pos_error_m
+        inserting, above = _line_segments(pl, "insert", during, pre.q, w_pre, w_above, hold.posture, spot.name, budget)
+        place = pl.ik(w_place, above.q, budget) if above.success else above
+        if not place.success:
+            return GraspPlan(False, _ik_reason("place", spot, distance, place), approach_ik=pre, grasp_ik=place,
+                             **common), place.pos_error_m
+        retreat = pl.ik(_shifted(w_place, -approach_distance * x), place.q, budget)
+        if not retreat.success:
+            return GraspPlan(False, _ik_reason("retreat", spot, distance, retreat), approach_ik=pre, grasp_ik=place,
+                             **common), retreat.pos_error_m
+        near = tuple(o.name for o in during.obstacles_in_reach)
+        common.update(approach_ik=pre, grasp_ik=place, obstacles_in_reach=near)
+        segments = _reach_segments(pl, during, q0, w_pre, pre.q, hold.posture, spot.name, budget)
+        segments += inserting
+        segments.append(pl.segment("lower", during, above.q, place.q, hold.posture, spot.name))
+        bad = next((s for s in segments if s.collision.in_collision), None)
+        if bad is not None:
+            return GraspPlan(False, _failed_segment(bad), trajectory=segments[-1].trajectory, collision=bad.collision,
+                             segments=tuple(segments), **common), None
+        released = after.check(place.q)
+        if released.in_collision:
+            return GraspPlan(False, f"the open hand collides at the place pose: {released.describe()}",
+                             segments=tuple(segments), collision=released, **common), None
+        segments.append(pl.segment("retreat", after, place.q, retreat.q, OPEN, None))
+        bad = next((s for s in segments if s.collision.in_collision), None)
+        ok = bad is None
+        return GraspPlan(ok, "ok" if ok else _failed_segment(bad), trajectory=segments[-2].trajectory,
+                         collision=_total(segments) if ok else bad.collision, segments=tuple(segments),
+                         q_end=retreat.q, **common), None
+
+    # the hold fixes the hand's pose relative to the object: only the heading varies (a flip adds nothing)
+    turns = [k for k, (_, flip) in enumerate(GRASP_CANDIDATES) if not flip]
+    return _candidates(attempt, spot, base_pose, info, quick_budget_s, time_budget_s, ik_retries, turns)
+
+
+def _opening_face(R: np.ndarray, size_xyz: Sequence[float], open_towards: np.ndarray) -> tuple[int, float]:
+    """(axis 0/1, sign) of the box's side face that open_towards (world xy, from the centre) exits through."""
+    local = R.T @ np.array([open_towards[0], open_towards[1], 0.0])
+    axis = 0 if abs(local[0]) / size_xyz[0] >= abs(local[1]) / size_xyz[1] else 1
+    return axis, 1.0 if local[axis] >= 0 else -1.0
+
+
+def opening_heading(world_T_box: pin.SE3, size_xyz: Sequence[float], open_towards: np.ndarray) -> float:
+    """World yaw pointing into the receptacle through the opening `receptacle_walls` leaves (its inward normal)."""
+    R = as_se3(world_T_box).rotation
+    axis, sign = _opening_face(R, size_xyz, open_towards)
+    inward = -sign * R[:, axis]
+    return math.atan2(inward[1], inward[0])
+
+
+def receptacle_walls(name: str, world_T_box: pin.SE3, size_xyz: tuple[float, float, float],
+                     inner_xyz: tuple[float, float, float], open_towards: np.ndarray, *,
+                     door: bool = True, door_thickness_m: float = 0.02) -> list[WorldObstacle]:
+    """A closed receptacle's box (centre world_T_box, outer size) as walls around its cavity (inner size,
+    centred), open on the side face the direction `open_towards` (world xy) leaves the box through (the face
+    `geometry.handle_point` puts a handle on); with door, the open
+    door as a panel hinged at that face's left edge (seen from outside), swung 90° out.
+    """
+    R = as_se3(world_T_box).rotation
+    c = as_se3(world_T_box).translation
+    outer, inner = np.asarray(size_xyz, dtype=float), np.asarray(inner_xyz, dtype=float)
+    if np.any(inner <= 0) or np.any(inner >= outer):
+        raise InvalidArgumentError(f"receptacle {name!r}: the cavity must lie inside the box")
+    axis, sign = _opening_face(R, outer, open_towards)
+    walls = []
+    wall = 0.5 * (outer - inner)
+    for a in range(3):
+        for s in (-1.0, 1.0):
+            if a == axis and s == sign:
+                continue  # the opening
+            size = outer.copy()
+            size[a] = wall[a]
+            centre = np.zeros(3)
+            centre[a] = s * (0.5 * outer[a] - 0.5 * wall[a])
+            walls.append(WorldObstacle(f"{name}.wall{'xyz'[a]}{'+' if s > 0 else '-'}", pin.SE3(R, c + R @ centre),
+                                       tuple(size)))
+    if door:
+        other = 1 - axis
+        normal = np.zeros(3)
+        normal[axis] = sign
+        side = np.zeros(3)
+        # the left edge seen from outside, looking in along -normal: left = up × (-normal)
+        side[other] = np.cross(np.array([0.0, 0.0, 1.0]), -normal)[other]
+        width = outer[other]
+        centre = normal * (0.5 * outer[axis] + 0.5 * width) + side * (0.5 * width + 0.5 * door_thickness_m)
+        size = np.zeros(3)
+        size[axis], size[other], size[2] = width, door_thickness_m, outer[2]
+        walls.append(WorldObstacle(f"{name}.door", pin.SE3(R, c + R @ centre), tuple(size)))
+    return walls
 
 
 def _circle_clear_of_box(cx: float, cy: float, radius: float, box: WorldObstacle) -> bool:
@@ -308,6 +751,8 @@ def search_base_pose(
     rank: bool = True,
     rank_pool: int | None = None,
     around: GraspObject | None = None,
+    plan: Callable[..., GraspPlan] | None = None,
+    heading: float | None = None,
     **plan_kwargs,
 ) -> BasePoseSearch:
     """The first base pose (from propose_base_poses unless given) from which plan_grasp succeeds, with statistics.
@@ -316,7 +761,9 @@ def search_base_pose(
     door handle that looks at the base). obstacles are what the arm must miss (default: furniture; a
     callable BasePose → obstacles for a per-pose selection); furniture only places the footprint (and
     the rings, around obj). around: what the rings are centred on (default obj; needed for a callable
-    obj without candidates).
+    obj without candidates). plan: the planner called per base pose, plan(robot, target, base,
+    obstacles=..., ik_retries=..., **plan_kwargs) (default plan_grasp; e.g. a plan_place for a placement);
+    heading: the hand's direction of the nominal grasp the ranking screen solves (side_grasp_poses).
 
     Cheapest first, early exit: candidates whose target is beyond the arm's reach bound are skipped
     without planning; the first in order is planned with the quick IK pass only (plan_grasp
@@ -338,15 +785,16 @@ def search_base_pose(
     within = [i for i in range(len(poses)) if shoulder_distance(robot, targets[i], poses[i]) <= reach]
     tried, last = 0, None
     retries = plan_kwargs.pop("ik_retries", IK_RETRIES)
+    planner = plan_grasp if plan is None else plan
 
     def plan_at(i: int, n_retries: int) -> GraspPlan:
         nonlocal tried, last
         obs = furniture if obstacles is None else (obstacles(poses[i]) if callable(obstacles) else obstacles)
-        plan = plan_grasp(robot, targets[i], poses[i], obstacles=obs, ik_retries=n_retries, **plan_kwargs)
+        result = planner(robot, targets[i], poses[i], obstacles=obs, ik_retries=n_retries, **plan_kwargs)
         tried += 1
-        if not plan.ok:
-            last = plan
-        return plan
+        if not result.ok:
+            last = result
+        return result
 
     order = within[:1]
     ik_misses: list[int] = []
@@ -354,24 +802,25 @@ def search_base_pose(
     while k < min(len(within), max_plans):
         if k == 1 and rank:  # the first choice failed: rank the rest before planning them
             rest = within[1:] if rank_pool is None else within[1:1 + rank_pool]
-            nominal = [poses[i].world_T_base().actInv(side_grasp_poses(targets[i], poses[i])[1]) for i in rest]
+            nominal = [poses[i].world_T_base().actInv(side_grasp_poses(targets[i], poses[i], heading=heading)[1])
+                       for i in rest]
             screen = solve_ik_batch(robot, nominal, seed=plan_kwargs.get("q_current"), frame=GRASP_FRAME,
                                     restart_misses=False)
             order += [i for _, i in sorted(zip((not r.success for r in screen), rest))] + within[1 + len(rest):]
         elif k >= len(order):
             order = within
         i = order[k]
-        plan = plan_at(i, 0)
-        if plan.ok:
-            return BasePoseSearch(plan, len(poses), len(within), tried, last)
-        if plan.reason.startswith("unreachable: ") and plan.candidate is not None:
+        found = plan_at(i, 0)
+        if found.ok:
+            return BasePoseSearch(found, len(poses), len(within), tried, last)
+        if found.reason.startswith("unreachable: ") and found.candidate is not None:
             ik_misses.append(i)
         k += 1
     if retries > 0:
         for i in ik_misses:
-            plan = plan_at(i, retries)
-            if plan.ok:
-                return BasePoseSearch(plan, len(poses), len(within), tried, last)
+            found = plan_at(i, retries)
+            if found.ok:
+                return BasePoseSearch(found, len(poses), len(within), tried, last)
     return BasePoseSearch(None, len(poses), len(within), tried, last)
 
 

@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import copy
 import threading
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import coal
 import example_robot_data as erd
 import numpy as np
 import pinocchio as pin
@@ -21,6 +24,35 @@ TOOL_FRAME = "arm_tool_link"
 # gets the shoulder's weight.
 ARM_MOTION_WEIGHTS: tuple[float, ...] = (1.0, 0.5, 0.5, 0.1, 0.1, 0.1, 0.1)
 TORSO_MOTION_WEIGHT = 1.0
+
+
+def solidify(geometry_model: pin.GeometryModel) -> int:
+    """Replace every mesh of a geometry model by its convex hull, in place; returns how many were replaced.
+
+    coal treats a mesh as a surface: a body wholly inside a link's mesh touches no triangle and is not
+    reported. A convex hull is a solid for coal (GJK/EPA: inside means collision, signed distance < 0),
+    and it contains the mesh, so a collision of the mesh is always one of the hull (docs/kinematics.md).
+    """
+    replaced = 0
+    for g in geometry_model.geometryObjects:
+        if isinstance(g.geometry, coal.BVHModelBase):
+            g.geometry.buildConvexHull(True, "Qt")
+            g.geometry = g.geometry.convex
+            replaced += 1
+    return replaced
+
+
+ATTACHED_PREFIX = "attached:"  # geometry names of bodies attached to the robot (a held object)
+
+
+@dataclass(frozen=True)
+class Attached:
+    """A rigid body attached to a robot frame: name, frame, frame_T_body, coal shape (in the body's frame)."""
+
+    name: str
+    frame: str
+    frame_T_body: pin.SE3
+    shape: coal.CollisionGeometry
 
 
 @dataclass(frozen=True)
@@ -94,13 +126,10 @@ class TiagoModel:
         locked[self.full_model.joints[torso_id].idx_q] = torso_height
         self.locked_configuration: np.ndarray = locked
 
+        self.solid_meshes = solidify(self.full_collision_model)  # before reduction: the reduced model shares them
         kept = {self._full_joint_id(name) for name in self.joint_names}
-        to_lock = [j for j in range(1, self.full_model.njoints) if j not in kept]
-        self.model, (self.collision_model,) = pin.buildReducedModel(
-            self.full_model, [self.full_collision_model], to_lock, locked
-        )
-        self.data = self.model.createData()
-        self.lock = threading.RLock()  # guards self.data, the scratch data every fk call shares
+        self._to_lock = [j for j in range(1, self.full_model.njoints) if j not in kept]
+        self._reduce(())
         self.nq: int = self.model.nq
         self._chain_idx_q = np.array(
             [self.full_model.joints[self._full_joint_id(n)].idx_q for n in self.joint_names]
@@ -121,6 +150,40 @@ class TiagoModel:
         # pairs, the arm's reach bound, chains to other frames): see `cached`.
         self._cache: dict[str, Any] = {}
         self._cache_lock = threading.RLock()
+
+    def _reduce(self, attached: Sequence[Attached]) -> None:
+        """The reduced model at locked_configuration, its collision model (plus attached bodies) and scratch data."""
+        self.model, (self.collision_model,) = pin.buildReducedModel(
+            self.full_model, [self.full_collision_model], self._to_lock, self.locked_configuration
+        )
+        for a in attached:
+            fid = self.model.getFrameId(a.frame)
+            frame = self.model.frames[fid]
+            self.collision_model.addGeometryObject(pin.GeometryObject(
+                f"{ATTACHED_PREFIX}{a.name}", frame.parentJoint, fid, frame.placement * a.frame_T_body, a.shape))
+        self.data = self.model.createData()
+        self.lock = threading.RLock()  # guards self.data, the scratch data every fk call shares
+
+    def variant(self, key: str, joint_values: Mapping[str, float], attached: Sequence[Attached] = ()) -> "TiagoModel":
+        """The same robot with some locked joints (e.g. the fingers) at joint_values and rigid bodies attached
+        to frames (e.g. a held object), built once per key and kept on this model.
+
+        The chain, limits and weights are the same; only where the locked links and attached bodies sit
+        changes, so collision data (`collision.robot_geometry`) is per variant.
+        """
+        def build(base: "TiagoModel") -> "TiagoModel":
+            v = copy.copy(base)
+            locked = base.locked_configuration.copy()
+            for name, value in joint_values.items():
+                jid = base._full_joint_id(name)
+                if jid in {base._full_joint_id(n) for n in base.joint_names}:
+                    raise InvalidConfigurationError(f"joint {name!r} is in the chain: a variant sets locked joints only")
+                locked[base.full_model.joints[jid].idx_q] = value
+            v.locked_configuration = locked
+            v._reduce(attached)
+            v._cache, v._cache_lock = {}, threading.RLock()
+            return v
+        return self.cached(f"variant:{key}", build)
 
     def cached(self, key: str, build):  # type: ignore[no-untyped-def]
         """self-owned memo: build(self) on first use of key, then the same object (thread-safe; no global state)."""

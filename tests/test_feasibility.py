@@ -114,15 +114,21 @@ def test_unknown_objects_and_actions_raise_typed_errors(planner):
 
 
 # --- state checks ----------------------------------------------------------------------------------
-def test_closed_fridge_adds_an_open_step_and_is_shut_again(planner):
-    r = planner.feasibility(HOME, "heat", "milk")
+def test_closed_fridge_adds_an_open_step(planner):
+    r = planner.feasibility(HOME, "pick", "milk")
     assert r.feasible, r.reason
     acts = manipulation(r)
-    # one arm: the microwave is opened before the milk is picked, the fridge before the pick, and closed at the end
-    assert acts.index(("open", "microwave", None)) < acts.index(("pick", "milk", None))
+    # one arm: the fridge is opened before the pick (and stays open: the hand holds the milk)
     assert acts.index(("open", "fridge", None)) < acts.index(("pick", "milk", None))
-    assert acts[-1] == ("close", "fridge", None)
-    assert r.check("state.open_first").passed
+    assert r.check("state.open_first").passed and ("close", "fridge", None) not in acts
+
+
+def test_milk_carton_into_the_microwave_is_refused(planner):
+    """With the carton, the hand is 0.214 m tall inside a 0.217 m cavity: no checked placement gets it in."""
+    r = planner.feasibility(HOME, "heat", "milk")
+    assert not r.feasible and r.failed.name == "kinematic.place"
+    assert "no base pose works" in r.reason and "collision" in r.failed.data["search"]["last_reason"]
+    assert r.check("kinematic.grasp").passed  # the milk itself was picked out of the fridge
 
 
 def test_already_hot_already_sliced_and_occupied(lab):
@@ -168,19 +174,18 @@ def test_not_pickable_and_tomato_in_fridge_cannot_be_sliced(planner):
 
 
 # --- simulation --------------------------------------------------------------------------------------
-def test_simulate_heat_milk_leaves_the_live_twin_alone_then_commits(lab):
+def test_simulate_heat_cup_leaves_the_live_twin_alone_then_commits(lab):
     live = lab.fork(HOME)  # a private live twin for this test
-    sim = simulate(live, HOME, TaskRequest("heat", "milk"))
+    sim = simulate(live, HOME, TaskRequest("heat", "cup"))
     assert sim.applied
-    after = sim.get("milk")
+    after = sim.get("cup")
     assert after.state["temperature"] == "Hot" and after.relations.inside == "microwave"
-    assert sim.get("microwave").state["isToggledOn"] is True
-    assert sim.get("fridge").state["isOpen"] is False
-    assert sim.diff()["milk"]["relations"]["inside"] == ["fridge", "microwave"]
-    before = live.get(HOME, "milk")
-    assert before.state["temperature"] == "Cold" and before.relations.inside == "fridge"
+    assert sim.get("microwave").state["isToggledOn"] is True and sim.get("microwave").state["isOpen"] is False
+    assert sim.diff()["cup"]["relations"]["inside"][1] == "microwave"
+    before = live.get(HOME, "cup")
+    assert before.state["temperature"] != "Hot" and before.relations.on_top_of == "table2"
     sim.commit()
-    now = live.get(HOME, "milk")
+    now = live.get(HOME, "cup")
     assert now.state["temperature"] == "Hot" and now.relations.inside == "microwave"
     assert live.get(HOME, "tiago").pose == sim.get("tiago").pose
     with pytest.raises(PlanConflictError):

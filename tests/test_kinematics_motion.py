@@ -6,7 +6,8 @@ import pytest
 
 from kinematics.collision import CollisionScene, WorldObstacle
 from kinematics.consistency import consistency_report, render_markdown, urdf_counts
-from kinematics.grasp import BasePose, GraspObject, find_base_pose, plan_grasp, propose_base_poses, search_base_pose
+from kinematics.grasp import (PALM_CLEARANCE_M, READY_CONFIGURATION, BasePose, GraspObject, find_base_pose, plan_grasp,
+                              propose_base_poses, search_base_pose)
 from kinematics.robot import TiagoModel, world_T_base
 from kinematics.trajectory import quintic_trajectory
 
@@ -107,12 +108,12 @@ def test_pruned_checks_match_every_pair(robot):
     for a, b in geo.self_pairs:
         if a in checked and b in checked:
             all_pairs.addCollisionPair(pin.CollisionPair(int(a), int(b)))
-    data = pin.GeometryData(all_pairs)
     names = [robot.model.frames[g.parentFrame].name for g in robot.collision_model.geometryObjects] + ["table1", "shelf"]
     rng = np.random.default_rng(11)
     hits = 0
     for _ in range(150):
         q = robot.random_configuration(rng)
+        data = pin.GeometryData(all_pairs)  # fresh: no GJK guess cached from another configuration
         pin.computeCollisions(robot.model, robot.model.createData(), all_pairs, data, q, False)
         brute = {(names[p.first], names[p.second]) for p, res in zip(all_pairs.collisionPairs, data.collisionResults)
                  if res.isCollision()}
@@ -123,13 +124,37 @@ def test_pruned_checks_match_every_pair(robot):
 
 
 def test_cup_grasp_from_sensible_base_pose(robot):
+    """The whole grasp from the ready pose: reach, approach, fingers closed to contact, lift, carry, all checked."""
     plan = plan_grasp(robot, CUP, BasePose(0.2, -0.3, 0.0), obstacles=[TABLE])
     assert plan.ok, plan.reason
-    assert plan.approach_ik.success and plan.grasp_ik.success
+    names = [s.name for s in plan.segments]
+    assert names[0].startswith("reach") and names[-3:] == ["approach", "lift", "carry"]
+    assert np.allclose(plan.segments[0].trajectory.start, READY_CONFIGURATION)
+    for a, b in zip(plan.segments, plan.segments[1:]):
+        assert np.allclose(a.trajectory.goal, b.trajectory.start)
+    assert not any(s.collision.in_collision for s in plan.segments) and not plan.collision.in_collision
+    assert [s.held for s in plan.segments[-2:]] == ["cup", "cup"] and plan.segments[-3].held is None
     assert np.allclose(plan.trajectory.start, plan.approach_ik.q) and np.allclose(plan.trajectory.goal, plan.grasp_ik.q)
-    grasp_world = (plan.base_pose.world_T_base() * robot.fk(plan.grasp_ik.q, "hand_grasping_frame")).translation
-    assert np.linalg.norm(grasp_world - [0.8, -0.1, 0.78]) < 2e-3
-    assert not plan.collision.in_collision
+    w_T_grasp = plan.base_pose.world_T_base() * robot.fk(plan.grasp_ik.q, "hand_grasping_frame")
+    assert np.linalg.norm(w_T_grasp.translation - plan.world_T_grasp.translation) < 1e-3
+    # the cup stands beside the palm (along the grasp frame's y), not on the fingers' axis
+    cup_in_grasp = w_T_grasp.actInv(CUP.world_T_center().translation)
+    y = w_T_grasp.rotation[:, 1]
+    half = 0.5 * (abs(y[0]) * CUP.size_xyz[0] + abs(y[1]) * CUP.size_xyz[1])  # the cup's footprint along y
+    assert abs(cup_in_grasp[0]) < 2e-3 and abs(cup_in_grasp[1] - (half + PALM_CLEARANCE_M)) < 2e-3
+    # the fingers closed to contact: at least two motors touch, measured by coal distance
+    assert len(plan.closing.contacts) >= 2 and all(link.startswith("hand_") for link in plan.closing.contacts)
+    assert all(d <= 2e-3 for d, t in zip(plan.closing.distance_m, plan.closing.touching) if t is not None)
+    assert plan.hold is not None and np.allclose(plan.q_end, plan.segments[-1].trajectory.goal)
+
+
+def test_start_in_collision_is_reported_with_links(robot):
+    base = BasePose(0.2, -0.3, 0.0)
+    inside = WorldObstacle("crate", base.world_T_base() * robot.fk(np.array(READY_CONFIGURATION), "arm_4_link"),
+                           (0.05, 0.05, 0.05))
+    plan = plan_grasp(robot, CUP, base, obstacles=[TABLE, inside])
+    assert not plan.ok and plan.reason.startswith("start configuration in collision:")
+    assert "arm_4_link with crate" in plan.reason and plan.collision.in_collision
 
 
 def test_cup_grasp_fails_with_reason_from_bad_base_pose(robot):
@@ -139,10 +164,11 @@ def test_cup_grasp_fails_with_reason_from_bad_base_pose(robot):
 
 
 def test_grasp_fails_with_collision_reason(robot):
-    # a shelf board just under the approach → grasp path makes every candidate collide
+    # a board through the cup and the hand's way to it makes every candidate collide (without it the grasp works)
     board = WorldObstacle("board", pin.SE3(np.eye(3), np.array([0.7, -0.1, 0.78])), (0.3, 0.5, 0.01))
     plan = plan_grasp(robot, CUP, BasePose(0.2, -0.3, 0.0), obstacles=[TABLE, board])
-    assert not plan.ok and plan.reason.startswith("collision at sample") and "board" in plan.reason
+    assert not plan.ok and plan.reason.startswith("collision at sample")
+    assert plan.collision.in_collision and {c.other for c in plan.collision.contacts} <= {"board", "table1", "cup"}
 
 
 def test_base_pose_search(robot):

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, field
 from typing import Any
 
 from ..errors import TwinError
@@ -134,6 +134,8 @@ class FeasibilityResult:
     elapsed_ms: float = 0.0
     proposed_base_pose: dict[str, float] | None = None  # when base motion was not allowed: where it would work
     partial_plan: tuple[Step, ...] = ()  # infeasible only: the steps planned before the failing check
+    # step index → the checked arm motion (kinematics.grasp.GraspPlan) of that step: what the demo draws
+    motions: dict[int, Any] = field(default_factory=dict, compare=False, repr=False)
 
     @property
     def failed(self) -> Check | None:

@@ -11,7 +11,7 @@ import numpy as np
 import pinocchio as pin
 
 from kinematics.collision import WorldObstacle
-from kinematics.grasp import BASE_RADIUS_M, BasePose, GraspObject
+from kinematics.grasp import BASE_RADIUS_M, BasePose, GraspObject, opening_heading, receptacle_walls
 
 from ..codec import Room
 from ..objects import Pose, Size, TwinObject
@@ -34,7 +34,20 @@ DEFAULT_CLOSED_FRACTION = 0.85  # usable share of a closed receptacle's box with
 
 
 def as_grasp_object(o: TwinObject) -> GraspObject:
+    """The one GraspObject builder: o's box (bottom centre, yaw, size)."""
     return GraspObject(o.id, o.pose.x, o.pose.y, o.pose.z, o.pose.yaw, (o.size.x, o.size.y, o.size.z))
+
+
+def walls(onto: Ontology, r: TwinObject, towards: tuple[float, float]) -> list[WorldObstacle]:
+    """A closed-cavity receptacle (a microwave, a fridge) as its walls around the cavity and its open door,
+    the opening on the face looking most towards `towards` (world x, y)."""
+    inner = interior(onto, r)
+    if inner.max_height is None:
+        raise ValueError(f"{r.id} has an open top: no walls to model")
+    return receptacle_walls(r.id, as_grasp_object(r).world_T_center(), (r.size.x, r.size.y, r.size.z),
+                            (2 * inner.half_x, 2 * inner.half_y, inner.max_height),
+                            np.array([towards[0] - r.pose.x, towards[1] - r.pose.y]),
+                            door=onto.is_a(r.cls, "Openable"))
 
 
 def as_obstacle(o: TwinObject) -> WorldObstacle:
@@ -269,3 +282,9 @@ def grasp_target(o: TwinObject, pose: tuple[float, float, float, float] | None =
     if h < FLAT_M:
         h = 2 * FLAT_GRASP_Z_M
     return GraspObject(o.id, x, y, z, yaw, (o.size.x, o.size.y, h))
+
+
+def opening(r: TwinObject, towards: tuple[float, float]) -> float:
+    """World yaw into a walled receptacle's opening (`walls`, same face)."""
+    return opening_heading(as_grasp_object(r).world_T_center(), (r.size.x, r.size.y, r.size.z),
+                           np.array([towards[0] - r.pose.x, towards[1] - r.pose.y]))

@@ -13,7 +13,7 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-from kinematics.grasp import BasePose, GraspObject
+from kinematics.grasp import BasePose, GraspObject, GraspPlan, Hold
 
 from ..errors import UnknownObjectError
 from ..objects import TwinObject
@@ -22,7 +22,7 @@ from ..world import World
 from . import geometry as G
 from .actions import Check, Chosen, FeasibilityResult, Step, TaskRequest
 from .effects import apply_step, held_object
-from .reach import Reach
+from .reach import Motion, Reach, ReachResult
 
 PAYLOAD_KG = 3.0  # TIAGo's arm payload (without the end effector)
 
@@ -81,6 +81,11 @@ class _Run:
         self.chosen: dict[str, Chosen] = {}
         self.opened: list[str] = []  # containers this plan opened, to shut again
         self.proposed: dict[str, float] | None = None
+        self.q_arm: Any = None  # the arm's configuration (None: kinematics.grasp.READY_CONFIGURATION)
+        self.hold: Hold | None = None  # how the hand holds the held object, from its pick
+        self.pending: GraspPlan | None = None  # the checked arm motion of the next step
+        self.motions: dict[int, GraspPlan] = {}
+        self.opened_from: dict[str, tuple[float, float]] = {}  # receptacle → where the robot stood to open it
         self._pick_checked: set[str] = set()
 
     # --- bookkeeping ---------------------------------------------------------------------------
@@ -104,6 +109,9 @@ class _Run:
             raise _Stop
 
     def do(self, step: Step) -> None:
+        if self.pending is not None:
+            self.motions[len(self.steps)] = self.pending
+            self.pending = None
         self.steps.append(step)
         apply_step(self.onto, self.objects, step, self.robot_id)
 
@@ -127,7 +135,7 @@ class _Run:
         # an infeasible answer carries no plan to execute; the steps planned before the failure stay visible
         return FeasibilityResult(self.home, self.req, feasible, reason, tuple(self.steps) if feasible else (),
                                  tuple(self.checks), dict(self.chosen), self.robot_id, elapsed_ms, self.proposed,
-                                 () if feasible else tuple(self.steps))
+                                 () if feasible else tuple(self.steps), dict(self.motions) if feasible else {})
 
     def _dist(self, a: TwinObject, b: TwinObject) -> float:
         return math.hypot(a.pose.x - b.pose.x, a.pose.y - b.pose.y)
@@ -145,33 +153,45 @@ class _Run:
         return self.o(self.robot_id)  # type: ignore[arg-type]
 
     def _reach(self, purpose: str, subject: TwinObject, target: GraspObject | None = None,
-               exclude: tuple[str, ...] = ()) -> None:
-        """Check the hand reaches `target` (or subject's handle if None) from the current base; else move the base."""
+               exclude: tuple[str, ...] = (), walls: tuple[TwinObject, ...] = ()) -> None:
+        """Check the arm's motion to `target` (or subject's handle if None) from the current base; else move the base.
+
+        purpose "grasp" plans the whole pick (the hand then holds subject), "place" the placement of the
+        held object, anything else a touch (a handle, a button, a tool or vessel brought near). The arm
+        starts where the previous motion left it; `walls`: receptacles modelled as walls and door
+        (open towards the robot now) instead of as boxes.
+        """
         robot = self._robot()
         base = BasePose(robot.pose.x, robot.pose.y, robot.pose.yaw)
         held = self.held
-        skip = {robot.id, subject.id, *exclude, *([held] if held else [])}
+        skip = {robot.id, subject.id, *exclude, *([held] if held else []), *(w.id for w in walls)}
         box = G.container_of(self.onto, self.objects, subject) if target is None else None
         if box is not None and self.is_a(box, "Openable"):
-            skip.add(box.id)  # an open container's walls are not modelled (its box would swallow the hand)
+            skip.add(box.id)  # a handle inside an open container: its box would swallow the hand
         target_at: Callable[[BasePose], GraspObject] = (lambda b: target) if target is not None \
             else (lambda b: G.handle_point(subject, b))
+        kind = purpose if purpose in ("grasp", "place") else "touch"
+        faces = {r.id: self.opened_from.get(r.id, (base.x, base.y)) for r in walls}
+        heading = G.opening(walls[0], faces[walls[0].id]) if walls and kind != "touch" else None
+        motion = Motion(kind, self.q_arm, self.hold if kind == "place" else None, heading)
+        wall_boxes = [w for r in walls for w in G.walls(self.onto, r, faces[r.id])]
 
         def obstacles_at(b: BasePose) -> list:
-            return G.obstacles(self.objects, skip, (b.x, b.y))
+            return G.obstacles(self.objects, skip, (b.x, b.y)) + wall_boxes
 
         what = {"grasp": "grasp", "place": "placing", "slice": "slicing", "pour": "pouring"}.get(purpose, "handle")
-        r = self.p.reach.check(target_at(base), base, obstacles_at(base))
+        r = self.p.reach.check(target_at(base), base, obstacles_at(base), motion)
         here = f"from the current base pose ({base.x:.2f}, {base.y:.2f}, yaw {base.yaw:.2f})"
         if r.ok:
             self.check("kinematic", purpose, True, f"{what} of {subject.id} {here}: {r.reason}", subject.id, **r.data)
+            self._moved(r)
             return
         around = target_at(base) if target is not None else G.as_grasp_object(subject)
         furniture = G.floor_footprints(self.objects, {robot.id, *([held] if held else [])}, robot.size.z,
                                        around=(around.x, around.y), radius=1.3)
         found, stats = self.p.reach.search(
             target_at, around, furniture, base, obstacles_at,
-            lambda x, y: G.in_rooms(self.rooms, x, y))
+            lambda x, y: G.in_rooms(self.rooms, x, y), motion)
         if found is None:
             extra = f"; last: {stats['last_reason']}" if "last_reason" in stats else ""
             self.require("kinematic", purpose, False,
@@ -199,11 +219,22 @@ class _Run:
         self.do(Step("move_base", None, pose))
         self.check("kinematic", purpose, True, f"{what} of {subject.id} from the new base pose: {found.reason}",
                    subject.id, **found.data)
+        self._moved(found)
+
+    def _moved(self, r: ReachResult) -> None:
+        """The arm motion of the next step: where it leaves the arm and what the hand holds after it."""
+        plan = r.plan
+        self.pending = plan
+        self.q_arm = plan.q_end
+        if plan.kind in ("grasp", "place"):
+            self.hold = plan.hold
 
     # --- building blocks -----------------------------------------------------------------------
     def _open(self, o: TwinObject, why: str) -> None:
         self.check("state", "open_first", True, f"{o.id} is closed: {why}", o.id)
         self._reach("handle", o)
+        robot = self._robot()
+        self.opened_from[o.id] = (robot.pose.x, robot.pose.y)  # its door opens on the face the robot worked
         self.do(Step("open", o.id))
         self.opened.append(o.id)
 
@@ -262,6 +293,7 @@ class _Run:
         if self.held == o.id:
             return
         c = self._container_access(o)
+        # picking out of a container: its box is left out (its walls are a documented gap of the pick)
         exclude = (c.id,) if c is not None and self.is_a(c, "Openable") else ()
         self._reach("grasp", o, G.grasp_target(o), exclude)
         self.do(Step("pick", o.id, {"from": self._where(o)}))
@@ -299,9 +331,10 @@ class _Run:
             self._open(r, f"{o.id} goes inside: open it before picking {o.id} (one arm)")
         self._pick(self.o(o.id))
         inner = G.interior(self.onto, r)
-        exclude = (r.id,) if inner.placement == "inside" else ()
+        walled = inner.placement == "inside" and inner.max_height is not None
+        exclude = (r.id,) if inner.placement == "inside" and not walled else ()
         target = G.grasp_target(o, (spot.x, spot.y, spot.z, spot.yaw))
-        self._reach("place", self.o(o.id), target, exclude)
+        self._reach("place", self.o(o.id), target, exclude, (self.o(r.id),) if walled else ())
         self.do(Step("place", o.id, {"receptacle": r.id, "relation": inner.placement, "x": round(spot.x, 4),
                                      "y": round(spot.y, 4), "z": round(spot.z, 4), "yaw": round(spot.yaw, 4)}))
 
