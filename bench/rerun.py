@@ -30,7 +30,7 @@ from kinematics.robot import TiagoModel, world_T_base  # noqa: E402
 from kinematics.trajectory import quintic_trajectory  # noqa: E402
 from semantic_twin.viz import paths  # noqa: E402
 from semantic_twin.viz.blueprint import twin_blueprint  # noqa: E402
-from semantic_twin.viz.demo import new_recording  # noqa: E402
+from semantic_twin.app.demo import new_recording  # noqa: E402
 from semantic_twin.viz.physical import log_planned_path, send_ee_path, send_joint_series  # noqa: E402
 from semantic_twin.viz.robot import RobotView  # noqa: E402
 from semantic_twin.viz.scene import SceneLog  # noqa: E402

@@ -18,6 +18,17 @@ PAPER_CHASSIS_HEIGHT_M = 0.30
 PAPER_CHASSIS_DIAMETER_M = 0.54
 PAPER_TRAY_M = (0.60, 0.28, 0.33)
 CHASSIS_GEOMETRY = "base_link_0"  # base.stl, the PMB2 chassis shell
+# The paper's Table I, as (a, α, d, θ offset) per arm joint, standard D-H. The table prints α, a, d and
+# the θ limits; a and d are evidently metres although its header says mm; it gives no θ offsets (0).
+PAPER_DH: tuple[tuple[float, float, float, float], ...] = (
+    (0.15505, 0.0, -0.151, 0.0),
+    (0.125, np.pi / 2, -0.0165, 0.0),
+    (0.0, -np.pi / 2, -0.0895, 0.0),
+    (0.02, np.pi / 2, -0.027, 0.0),
+    (0.02, -np.pi / 2, 0.162, 0.0),
+    (0.0, np.pi / 2, 0.0, 0.0),
+    (0.0, -np.pi / 2, 0.0, 0.0),
+)
 
 
 @dataclass(frozen=True)
@@ -87,25 +98,34 @@ def compare_dh(robot: TiagoModel, dh_rows: Sequence[tuple[float, float, float, f
     """Distance between a D-H table's tool point and the URDF's arm_tool_link over random arm configurations.
 
     dh_rows: (a, α, d, θ_offset) per arm joint, standard convention, expressed from arm_1's joint frame.
-    Returns the median / max position error (m) and both chains' maximum reach from the shoulder.
+    Returns the median / max position error (m) of the tool point, both chains' maximum reach from the
+    shoulder, and per D-H frame k = 1…7 the median distance (m) of its origin from the URDF frame it
+    stands for (frame k sits on joint k+1's axis: arm_{k+1}_joint, and arm_tool_link for k = 7):
+    "frame_k_median_m".
     """
     arm = TiagoModel(variant="tiago") if robot.with_torso else robot
     rng = np.random.default_rng(seed)
     base_T_shoulder = arm.full_model.jointPlacements[arm.full_model.getJointId(ARM_JOINTS[0])]
     torso = arm.fk(arm.mid_configuration(), "torso_lift_link")
     world_T_j1 = torso * base_T_shoulder
+    targets = [f"arm_{k}_joint" for k in range(2, len(ARM_JOINTS) + 1)] + [arm.tool_frame]
     errors, reach_dh, reach_urdf = [], [], []
+    frames: list[list[float]] = [[] for _ in dh_rows]
     for _ in range(samples):
         q = arm.random_configuration(rng)
         T = np.eye(4)
-        for (a, alpha, d, off), qi in zip(dh_rows, q):
+        for k, ((a, alpha, d, off), qi) in enumerate(zip(dh_rows, q)):
             T = T @ dh_transform(a, alpha, d, qi + off)
+            if k < len(targets):
+                frames[k].append(float(np.linalg.norm(T[:3, 3] - world_T_j1.actInv(arm.fk(q, targets[k])).translation)))
         urdf = world_T_j1.actInv(arm.fk(q)).translation
         errors.append(float(np.linalg.norm(T[:3, 3] - urdf)))
         reach_dh.append(float(np.linalg.norm(T[:3, 3])))
         reach_urdf.append(float(np.linalg.norm(urdf)))
-    return {"median_error_m": float(np.median(errors)), "max_error_m": float(np.max(errors)),
-            "reach_dh_m": float(np.max(reach_dh)), "reach_urdf_m": float(np.max(reach_urdf))}
+    out = {"median_error_m": float(np.median(errors)), "max_error_m": float(np.max(errors)),
+           "reach_dh_m": float(np.max(reach_dh)), "reach_urdf_m": float(np.max(reach_urdf))}
+    out.update({f"frame_{k + 1}_median_m": float(np.median(f)) for k, f in enumerate(frames) if f})
+    return out
 
 
 def urdf_arm_offsets(robot: TiagoModel) -> list[tuple[str, float]]:
@@ -117,9 +137,9 @@ def urdf_arm_offsets(robot: TiagoModel) -> list[tuple[str, float]]:
     ]
 
 
-def consistency_report(robot: TiagoModel, paper_dh: Sequence[tuple[float, float, float, float]] | None = None
+def consistency_report(robot: TiagoModel, paper_dh: Sequence[tuple[float, float, float, float]] | None = PAPER_DH
                        ) -> list[ConsistencyRow]:
-    """Rows comparing the model with the paper's measured robot table (and D-H table, when given)."""
+    """Rows comparing the model with the paper's measured robot table and D-H table (PAPER_DH; None: skip it)."""
     counts = urdf_counts(robot)
     rows = [ConsistencyRow(
         "components", f"{counts['links']} links", str(PAPER_COMPONENTS), f"{counts['links'] - PAPER_COMPONENTS:+d}",
@@ -152,15 +172,17 @@ def consistency_report(robot: TiagoModel, paper_dh: Sequence[tuple[float, float,
     reach = sum(d for _, d in offsets[1:])  # arm_1's own offset is its mount on the torso
     if paper_dh is None:
         rows.append(ConsistencyRow(
-            "D-H table vs URDF", f"URDF arm reach ≤ {reach:.3f} m (sum of offsets arm_2 → tool)", "(table not in repo)",
-            "see note", f"long URDF offsets: {long_links}; shared notes measured the paper's table at 0.17–0.75 m "
-            "off the URDF frames with 0.33 m reach (not recomputed here: pass paper_dh to recompute)"))
+            "D-H table vs URDF", f"URDF arm reach ≤ {reach:.3f} m (sum of offsets arm_2 → tool)", "(not compared)",
+            "n/a", f"long URDF offsets: {long_links}"))
     else:
         cmp = compare_dh(robot, paper_dh)
         rows.append(ConsistencyRow(
             "D-H table vs URDF", f"tool point error median {cmp['median_error_m']:.3f} m, max {cmp['max_error_m']:.3f} m",
             f"reach {cmp['reach_dh_m']:.3f} m", f"{cmp['reach_dh_m'] - cmp['reach_urdf_m']:+.3f} m reach",
-            f"URDF reach {cmp['reach_urdf_m']:.3f} m; long URDF offsets: {long_links}"))
+            f"URDF reach {cmp['reach_urdf_m']:.3f} m; median distance of D-H frame k from its URDF frame: "
+            + ", ".join(f"{k} {cmp[f'frame_{k}_median_m']:.3f} m" for k in range(1, len(paper_dh) + 1)
+                        if f"frame_{k}_median_m" in cmp)
+            + f"; long URDF offsets: {long_links}"))
     return rows
 
 

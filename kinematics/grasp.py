@@ -13,7 +13,7 @@ of a geometry that could touch something moves more than max_sweep_m between two
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Callable, Sequence
 
 import coal
@@ -117,6 +117,7 @@ class Segment:
     collision: CollisionReport
     hand: HandPosture
     held: str | None = None
+    scene: CollisionScene | None = field(default=None, compare=False, repr=False)  # what it was checked against
 
 
 @dataclass(frozen=True)
@@ -276,7 +277,7 @@ class _Planner:
                 held: str | None) -> Segment:
         """The quintic q_a → q_b, checked along its path (`check_quintic`)."""
         trajectory = quintic_trajectory(self.robot, q_a, q_b, rate_hz=self.rate_hz, velocity_scale=self.velocity_scale)
-        return Segment(name, trajectory, check_quintic(scene, trajectory, self.max_sweep_m), hand, held)
+        return Segment(name, trajectory, check_quintic(scene, trajectory, self.max_sweep_m), hand, held, scene)
 
 
 def check_quintic(scene: CollisionScene, trajectory: Trajectory, max_sweep_m: float = DEFAULT_MAX_SWEEP_M,

@@ -11,13 +11,18 @@ from kinematics.chain import SerialChain
 from kinematics.lm import ChainArrays, score
 
 PAPER_PARTICLES = 50
-PAPER_W = (0.9, 0.4)  # Ws, We
-PAPER_C1 = (1.5, 2.5)
+PAPER_W = (0.9, 0.4)  # Ws, We: the paper's values
+PAPER_C1 = (1.5, 2.5)  # the paper's values
+# ASSUMPTION about the paper: it gives C2's schedule only as "the opposite of C1"; we read that as
+# C2 from 2.5 down to 1.5 (the usual time-varying-acceleration PSO pairing).
 PAPER_C2 = (2.5, 1.5)
 
 
 def schedule(t: float, T: float, start: float, end: float) -> float:
-    """The paper's quadratic schedule (start−end)(t/T)² + (end−start)(2t/T) + start: start at t=0, end at t=T."""
+    """The paper's quadratic schedule (start−end)(t/T)² + (end−start)(2t/T) + start: start at t=0, end at t=T.
+
+    paper_pso evaluates it at t = 1 … T (iteration t of T), so the last iteration uses the end value.
+    """
     x = t / T
     return (start - end) * x * x + (end - start) * 2.0 * x + start
 
@@ -33,7 +38,7 @@ def cognitive_coefficient(t: float, T: float) -> float:
 
 
 def social_coefficient(t: float, T: float) -> float:
-    """C2(t), from 2.5 to 1.5."""
+    """C2(t), from 2.5 to 1.5 (an assumption about the paper, see PAPER_C2)."""
     return schedule(t, T, *PAPER_C2)
 
 
@@ -75,6 +80,10 @@ class PaperSettings:
     - positions leaving the limits are clamped and that velocity component is zeroed.
     - ωP ~ U(0, 1) is drawn once per solve, so that pBest/gBest compare values of one fitness.
     - θ(j−1) is the seed (the arm's current configuration).
+    - r1, r2 ~ U(0, 1) are drawn afresh every iteration for every particle and every joint (arrays of
+      shape (particles, joints)), not one scalar per iteration or per particle.
+    - iterations are numbered t = 1 … T, so W, C1 and C2 reach their end values at t = T.
+    - C2 runs from 2.5 to 1.5: an assumption (PAPER_C2).
     """
 
     particles: int = PAPER_PARTICLES
@@ -119,9 +128,9 @@ def paper_pso(
     p_best, p_best_f = X.copy(), f.copy()
     g = int(np.argmin(f))
     g_best, g_best_f = X[g].copy(), float(f[g])
-    for t in range(T):
+    for t in range(1, T + 1):  # t = T is the last iteration: the schedules end at their end values
         W, C1, C2 = inertia_weight(t, T), cognitive_coefficient(t, T), social_coefficient(t, T)
-        r1, r2 = rng.random((n, dof)), rng.random((n, dof))
+        r1, r2 = rng.random((n, dof)), rng.random((n, dof))  # per particle and per joint
         V = W * V + C1 * r1 * (p_best - X) + C2 * r2 * (g_best - X)
         V = np.clip(V, -v_max, v_max)
         X = X + V

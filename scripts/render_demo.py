@@ -35,7 +35,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--wait", type=float, default=8.0, help="seconds to let the viewer load meshes before the shot")
     args = ap.parse_args(argv)
 
-    from semantic_twin.viz.demo import record_demo
+    from semantic_twin.app.demo import record_demo
     from semantic_twin.viz.viewer import start_headless_viewer
     from semantic_twin.world import World
 
@@ -49,7 +49,7 @@ def main(argv: list[str] | None = None) -> int:
         summary = record_demo(world, home, rrd)
         print(f"recorded {rrd} ({summary.seconds:.2f} s); grasp {summary.grasp_reason}")
         if cursor is None:
-            cursor = summary.grasp[1] if summary.grasp_ok else summary.end_time
+            cursor = summary.contact_time if summary.contact_time is not None else summary.end_time
     proc, client = start_headless_viewer(_free_port(), extra_args=("--window-size", args.size, "--renderer", "vulkan"),
                                          delay_s=0.2)
     try:

@@ -35,7 +35,7 @@ def _demo(args: argparse.Namespace) -> int:
 
 def _record(world: World, args: argparse.Namespace) -> None:
     """The demo's Rerun recording (--rrd), then --view / --serve-web on 127.0.0.1."""
-    from .viz.demo import record_demo
+    from .app.demo import record_demo
 
     summary = record_demo(world, DEFAULT_HOME, args.rrd)
     grasp = "approach then grasp" if summary.grasp_ok else f"not planned ({summary.grasp_reason})"

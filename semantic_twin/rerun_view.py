@@ -2,4 +2,4 @@
 
 from .viz import *  # noqa: F401,F403
 from .viz import __all__  # noqa: F401
-from .viz.demo import DemoSummary, new_recording, record_demo  # noqa: F401
+from .app.demo import DemoSummary, new_recording, record_demo  # noqa: F401

@@ -233,3 +233,22 @@ def test_grasp_check_is_plan_grasp(lab):
 def test_reach_has_no_mode_switch():
     with pytest.raises(TypeError):
         Reach(mode="fast")  # type: ignore[call-arg]
+
+
+def test_heat_cup_motions_are_collision_free_at_5_mm(planner):
+    """The cup grasp and the cup-into-microwave placement, as feasibility planned them, densely re-checked."""
+    from dense import dense_verdict
+
+    r = planner.feasibility(HOME, "heat", "cup")
+    assert r.feasible, r.reason
+    kinds = {r.plan[i].action: m for i, m in r.motions.items()}
+    pick, place = kinds["pick"], kinds["place"]
+    assert pick.kind == "grasp" and place.kind == "place" and pick.hold is not None
+    walls = {o.name for o in place.segments[0].scene.obstacles}
+    assert {"microwave.door", "microwave.wallz+"} <= walls and "microwave" not in walls
+    for motion in (pick, place):
+        for s in motion.segments:
+            hit, _ = dense_verdict(s)
+            assert not hit and not s.collision.in_collision, (motion.kind, s.name)
+    # the object is part of the robot from the lift until the hand opens at the place
+    assert [s.held for s in pick.segments][-2:] == ["cup", "cup"] and place.segments[-1].held is None

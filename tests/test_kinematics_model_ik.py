@@ -151,3 +151,102 @@ def test_unknown_names_and_bad_arguments(robot):
         robot.fk(np.zeros(3))
     with pytest.raises(InvalidArgumentError):
         solve_ik(robot, np.eye(4), method="magic")
+
+
+def test_package_exports_what_the_readme_calls(robot):
+    import kinematics
+
+    target = robot.fk(robot.mid_configuration())
+    result = kinematics.solve_ik(robot, target)
+    assert result.success and isinstance(result, kinematics.IKResult)
+    assert {"TiagoModel", "plan_grasp", "plan_place", "CollisionScene", "GraspObject"} <= set(kinematics.__all__)
+
+
+def test_compiled_refinement_matches_pinocchio_fk(robot, targets):
+    """The numba kernel's own FK/Jacobian drive it to poses an independent Pinocchio FK confirms."""
+    from kinematics.lm import ChainArrays, refine, score
+
+    arrays = ChainArrays.of(robot.chain)
+    lo, hi, seed = robot.limits.lower, robot.limits.upper, robot.mid_configuration()
+    w2 = robot.motion_weights ** 2
+    hits = 0
+    for t in targets[:15]:
+        R, p = np.ascontiguousarray(t.rotation), np.ascontiguousarray(t.translation)
+        out = refine(arrays, R, p, seed, seed, w2, lo, hi, 1e-3, 0.01)
+        M = robot.fk(out.q)
+        pos = np.linalg.norm(M.translation - t.translation)
+        assert (pos <= 1e-3) == out.inside or pos > 5e-4  # inside is claimed only for truly inside poses
+        if out.inside:
+            hits += 1
+            assert pos <= 0.5e-3 + 1e-9 and np.isclose(out.pos_error, pos, atol=1e-9)
+    assert hits >= 5
+    # the compiled lexicographic score agrees with the numpy definition
+    Q = np.array([robot.random_configuration(np.random.default_rng(k)) for k in range(8)])
+    t = targets[0]
+    R, P = robot.chain.forward(Q)
+    from kinematics.chain import rotation_angles
+    expected = lexicographic_cost(np.linalg.norm(P - t.translation, axis=1), rotation_angles(t.rotation, R),
+                                  ((Q - seed) ** 2) @ w2, 1e-3, 0.01)
+    got = score(arrays, np.ascontiguousarray(t.rotation), np.ascontiguousarray(t.translation), Q, seed, w2, 1e-3, 0.01)
+    assert np.allclose(got, expected, rtol=1e-9, atol=1e-9)
+
+
+def test_path_following_prefers_the_nearest_solution(robot):
+    """Along a 30 cm line, each target seeded with the previous answer: every step above 0.1 rad is one
+    where TRAC-IK Distance, from the same seed, finds no solution within 0.1 rad either."""
+    import importlib.util
+    from pathlib import Path
+
+    spec = importlib.util.spec_from_file_location("bench_ik", Path(__file__).parents[1] / "bench" / "ik.py")
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    distance = bench.tracik_solver(robot, "Distance", 0.05)
+    rng = np.random.default_rng(7)
+    lo, span = robot.limits.lower, robot.limits.span
+    q0 = lo + span * rng.uniform(0.2, 0.8, size=robot.nq)
+    start = robot.fk(q0)
+    towards = robot.fk(q0, "arm_1_link").translation - start.translation  # inwards: the line stays reachable
+    direction = towards / np.linalg.norm(towards)
+    prev, large = q0, 0
+    for k in range(1, 31):
+        t = pin.SE3(start.rotation, start.translation + direction * 0.01 * k)
+        r = solve_ik(robot, t, seed=prev, continuity=0.1, time_budget_s=0.2)
+        assert r.success
+        step = float(np.max(np.abs(r.q - prev)))
+        if step > 0.1:
+            large += 1
+            other = distance(t, prev)
+            assert other is None or float(np.max(np.abs(other - prev))) > 0.1
+        prev = r.q
+    assert large >= 1  # the line does pass a place where a 1 cm move needs more than 0.1 rad
+    with pytest.raises(InvalidArgumentError):
+        solve_ik(robot, start, continuity=-1.0)
+    with pytest.raises(InvalidArgumentError):
+        solve_ik(robot, start, continuity=0.1, method="lm")
+
+
+def test_paper_dh_table_frame_distances(robot):
+    from kinematics.consistency import PAPER_DH, compare_dh
+
+    cmp = compare_dh(robot, PAPER_DH, samples=50)
+    frames = [cmp[f"frame_{k}_median_m"] for k in range(1, 8)]
+    assert all(d > 0.1 for d in frames)  # no frame of the paper's table lands on the URDF's
+    assert cmp["reach_dh_m"] < cmp["reach_urdf_m"] - 0.2  # the table leaves out the long links
+    assert frames[-1] == pytest.approx(cmp["median_error_m"])  # frame 7 is the tool point
+
+
+def test_paper_pso_reaches_its_end_schedule_values():
+    assert inertia_weight(300, 300) == pytest.approx(0.4) and cognitive_coefficient(300, 300) == pytest.approx(2.5)
+    assert social_coefficient(300, 300) == pytest.approx(1.5) and inertia_weight(0, 300) == pytest.approx(0.9)
+
+
+def test_fk_is_safe_from_threads(robot):
+    """TiagoModel.fk shares one scratch data: concurrent calls give each caller its own answer."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    rng = np.random.default_rng(9)
+    Q = [robot.random_configuration(rng) for _ in range(64)]
+    expected = [robot.fk(q).homogeneous for q in Q]
+    with ThreadPoolExecutor(4) as pool:
+        got = list(pool.map(lambda q: robot.fk(q).homogeneous, Q * 4))
+    assert all(np.allclose(g, e) for g, e in zip(got, expected * 4))

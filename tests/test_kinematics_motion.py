@@ -189,3 +189,44 @@ def test_consistency_report(robot):
     assert rows["overall height"].model.startswith("111.2")
     assert rows["chassis height"].model.startswith("29.6")
     assert "|" in render_markdown(list(rows.values()))
+
+
+def test_dense_sampling_agrees_with_the_segment_checks(robot):
+    """Every segment re-checked configuration by configuration, ≤ 5 mm of tool or held-object travel apart."""
+    from dense import dense_verdict
+
+    plan = plan_grasp(robot, CUP, BasePose(0.2, -0.3, 0.0), obstacles=[TABLE])
+    board = WorldObstacle("board", pin.SE3(np.eye(3), np.array([0.7, -0.1, 0.78])), (0.3, 0.5, 0.01))
+    blocked = plan_grasp(robot, CUP, BasePose(0.2, -0.3, 0.0), obstacles=[TABLE, board])
+    assert plan.ok and not blocked.ok
+    segments = list(plan.segments) + [s for s in blocked.segments if s.collision.in_collision]
+    assert any(s.held == "cup" for s in segments) and any(s.collision.in_collision for s in segments)
+    for s in segments:
+        hit, checked = dense_verdict(s)
+        assert hit == s.collision.in_collision, s.name
+        assert checked >= len(s.trajectory)
+
+
+def test_solid_links_report_a_body_wholly_inside(robot):
+    """A small box inside a link's mesh touches no triangle; the convex-hull link still reports it."""
+    import coal
+
+    assert robot.solid_meshes > 20 and not any(isinstance(g.geometry, coal.BVHModelBase)
+                                               for g in robot.collision_model.geometryObjects)
+    q = robot.mid_configuration()
+    inside = WorldObstacle("pebble", robot.fk(q, "arm_4_link") * pin.SE3(np.eye(3), np.array([0.0, 0.0, 0.02])),
+                           (0.005, 0.005, 0.005))
+    report = CollisionScene(robot, pin.SE3.Identity(), (inside,), self_collision=False).check(q)
+    assert report.in_collision and any(c.other == "pebble" for c in report.contacts)
+
+
+def test_hey5_coupling_closes_fingers_monotonically(robot):
+    from kinematics.hand import MOTORS, HandPosture, couplings, finger_joints
+
+    cs = couplings(robot)
+    assert {c.motor for c in cs} == set(MOTORS) and len(cs) >= 30
+    half, full = finger_joints(robot, HandPosture((0.5, 0.5, 0.5))), finger_joints(robot, HandPosture((1, 1, 1)))
+    assert all(abs(full[j]) >= abs(half[j]) for j in half)
+    assert any(abs(full[j]) > abs(half[j]) + 0.05 for j in half)
+    opened = finger_joints(robot, HandPosture())
+    assert all(opened[c.joint] == pytest.approx(c.value(0.0)) for c in cs)

@@ -15,7 +15,7 @@ from rerun.chunk import RrdReader
 
 from semantic_twin.viz import paths
 from semantic_twin.tasks import Planner, simulate
-from semantic_twin.viz.demo import record_demo
+from semantic_twin.app.demo import record_demo
 from semantic_twin.world import World
 
 
@@ -67,7 +67,8 @@ def test_three_layers_have_their_entities(demo):
     expected = {
         "/geometric/robot/arm_4_link/arm_4_link_0", "/geometric/robot/base_link/base_link_0",
         "/geometric/robot/head_2_link/head_2_link_0", "/physical/collision/arm_4_link",
-        "/physical/trajectory/approach", "/physical/trajectory/grasp", "/physical/trajectory/drive",
+        "/physical/trajectory/2_approach", "/physical/trajectory/2_lift", "/physical/trajectory/4_lower",
+        "/physical/trajectory/drive",
         "/physical/ee_path", "/physical/grasp/approach", "/physical/grasp/grasp",
         "/semantic/relations/on_top_of", "/semantic/relations/inside", "/semantic/map", "/semantic/questions",
         "/semantic/plan",
@@ -116,23 +117,37 @@ def test_relations_are_arrows(demo):
 def test_trajectory_lengths_and_end_effector_path(demo):
     summary, reader, *_ = demo
     assert summary.grasp_ok, summary.grasp_reason
-    grasp = rows(reader, "/physical/trajectory/grasp", "LineStrips3D:strips")
-    approach = rows(reader, "/physical/trajectory/approach", "LineStrips3D:strips")
-    assert len(grasp[0][1][0]) == summary.grasp_samples > 1
-    assert len(approach[0][1][0]) == summary.approach_samples > 1
+    total = 0
+    for i, name, t0, t1, n in summary.segments:
+        strip = rows(reader, f"/physical/trajectory/{i}_{''.join(c if c.isalnum() else '_' for c in name).strip('_')}",
+                     "LineStrips3D:strips")
+        assert len(strip[0][1][0]) == n > 1 and t0 < t1
+        total += n
     ee = rows(reader, "/physical/ee_path", "Points3D:positions")
-    assert len(ee) == summary.approach_samples + summary.grasp_samples
-    assert ee[0][0] == pytest.approx(summary.approach[0]) and ee[-1][0] == pytest.approx(summary.grasp[1])
-    # the hand ends at the grasp pose
-    grasp_pose = rows(reader, "/physical/grasp/grasp", "Transform3D:translation")[0][1]
-    assert np.allclose(ee[-1][1][0], np.ravel(grasp_pose), atol=0.01)
-    # the arm links move at every sample of both segments (send_columns), the wheels only while driving
+    assert len(ee) == total
+    # the hand reaches the grasp pose at the end of the pick's approach
+    pick_index = next(i for i, name, *_ in summary.segments if name == "lift")
+    approach = next(sg for sg in summary.segments if sg[0] == pick_index and sg[1] == "approach")
+    grasp_pose = rows(reader, "/physical/grasp/grasp", "Transform3D:translation")
+    at_contact = value_at([(t, v) for t, v in ee], approach[3])
+    assert any(np.allclose(np.ravel(at_contact), np.ravel(g), atol=0.01) for _, g in grasp_pose)
+    # the arm links move at every sample of every segment (send_columns)
     arm = rows(reader, "/geometric/robot/hand_palm_link", "Transform3D:translation")
-    # (distinct times: the next drive starts at the grasp's last sample)
-    assert len({t for t, _ in arm if summary.approach[0] - 1e-6 <= t <= summary.grasp[1] + 1e-6}) == \
-        summary.approach_samples + summary.grasp_samples
+    pick = [sg for sg in summary.segments if sg[0] == pick_index]
+    assert len({t for t, _ in arm if pick[0][2] - 1e-6 <= t <= pick[-1][3] + 1e-6}) == sum(sg[4] for sg in pick)
     joints = rows(reader, "/physical/joints/arm_1_joint", "Scalars:scalars")
-    assert len(joints) == summary.approach_samples + summary.grasp_samples
+    assert len(joints) == total
+
+
+def test_demo_draws_the_motions_feasibility_planned(demo):
+    """One plan for both: the joint series the recording holds are feasibility's checked trajectories."""
+    summary, reader, world, home = demo
+    result = summary.result  # the one feasibility answer the demo asked for and played
+    assert result.feasible and result.request.action == "heat" and result.motions
+    planned = [(i, seg.name, seg.trajectory.positions) for i, m in sorted(result.motions.items()) for seg in m.segments]
+    assert [(i, name) for i, name, _ in planned] == [(i, name) for i, name, *_ in summary.segments]
+    drawn = np.array([np.ravel(v)[0] for _, v in rows(reader, "/physical/joints/arm_1_joint", "Scalars:scalars")])
+    assert np.allclose(drawn, np.concatenate([q[:, 0] for *_, q in planned]), atol=1e-9)
 
 
 def test_link_transforms_are_temporal_and_meshes_static(demo):
@@ -182,11 +197,13 @@ def test_heat_cup_plan_is_played_step_by_step(demo):
                                      for i, (_, _, text, _) in enumerate(spans)]
     assert [t for t, _ in steps] == pytest.approx([a for a, *_ in spans])
     assert not [v for _, v in log if "infeasible" in v[0] or "no arm motion" in v[0]]
-    # the pick step is the approach then the grasp, from the plan's base pose; each drive is a move_base
+    # the pick step plays its checked segments, from the plan's base pose; each drive is a move_base
     pick = next(sp for sp in spans if sp[3]["action"] == "pick")
-    assert pick[0] < summary.approach[0] < summary.grasp[1] == pytest.approx(pick[1])
+    played = [sg for sg in summary.segments if pick[0] <= sg[2] <= pick[1]]
+    assert [sg[1] for sg in played][-3:] == ["approach", "lift", "carry"]
+    assert played[-1][3] == pytest.approx(pick[1])
     move = spans[1][3]
-    assert summary.base_pose == pytest.approx((move["x"], move["y"], move["yaw"]))
+    assert summary.base_pose == pytest.approx((move["x"], move["y"], move["yaw"]), abs=1e-4)
     base = rows(reader, "/geometric/robot/base_link", "Transform3D:translation")
     for a, b, _, step in spans:
         if step["action"] == "move_base":
@@ -213,15 +230,16 @@ def test_state_changes_appear_at_their_times(demo):
     labels = rows(reader, "/semantic/labels/microwave", "Points3D:labels")
     assert value_at(labels, opened) == ["microwave · open"] and value_at(labels, ends["toggle_on"]) == ["microwave · on"]
     cup = [(t, json.loads(v[0])) for t, v in rows(reader, "/semantic/labels/cup", "state")]
-    assert value_at(cup, summary.grasp[1] - 0.01)["isPickedUp"] is False
-    assert value_at(cup, summary.grasp[1])["isPickedUp"] is True
+    assert value_at(cup, ends["pick"] - 0.01)["isPickedUp"] is False
+    assert value_at(cup, ends["pick"])["isPickedUp"] is True
     assert value_at(cup, ends["place"])["isPickedUp"] is False
     assert value_at(cup, ends["toggle_on"] - 0.01)["temperature"] == "RoomTemp"
     assert value_at(cup, ends["toggle_on"])["temperature"] == "Hot"
-    # while held, the cup's box is in the hand, and it rides along the second drive
+    # while held, the cup's box is beside the palm (within 0.1 m of the grasp frame), and it rides the second drive
     hand = rows(reader, "/physical/ee_path", "Points3D:positions")
     box = rows(reader, "/geometric/objects/cup", "Transform3D:translation")
-    assert np.allclose(np.ravel(value_at(box, summary.grasp[1])), np.ravel(hand[-1][1]), atol=1e-4)
+    for t in (summary.contact_time + 1.0, ends["pick"]):
+        assert np.linalg.norm(np.ravel(value_at(box, t)) - np.ravel(value_at(hand, t))) < 0.1
     drive2 = [t for t, _ in box if ends["pick"] < t < ends["move_base3"]]
     assert len(drive2) > 10
 

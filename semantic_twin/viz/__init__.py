@@ -2,8 +2,8 @@
 
 One concept per module: `paths` (entity layout and timeline), `robot` (TIAGo meshes posed by
 Pinocchio FK), `household` (objects as boxes), `semantic` (labels, state colours, relations, map),
-`physical` (trajectories, end-effector path, grasp poses, contacts), `blueprint`, `plan`
-(step playback) and `demo` (the main job's recording). Every function takes the
+`physical` (trajectories, end-effector path, grasp poses, contacts), `blueprint` and `plan`
+(step playback); the main job's recording is `semantic_twin.app.demo`. Every function takes the
 `rr.RecordingStream` explicitly; nothing uses Rerun's global recording.
 """
 

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterable
 
+import coal
 import numpy as np
 import pinocchio as pin
 import rerun as rr
@@ -29,9 +30,13 @@ class _Geometry:
 
 
 def _mesh3d(geometry, rgba) -> rr.Mesh3D:
-    vertices = np.asarray(geometry.vertices(), dtype=np.float32)
-    tris = np.array([[t[0], t[1], t[2]] for t in (geometry.tri_indices(i) for i in range(geometry.num_tris))],
-                    dtype=np.uint32)
+    if isinstance(geometry, coal.Convex):  # the collision model's solid hull of a link mesh
+        vertices = np.asarray(geometry.points(), dtype=np.float32)
+        triangles = (geometry.polygons(i) for i in range(geometry.num_polygons))
+    else:
+        vertices = np.asarray(geometry.vertices(), dtype=np.float32)
+        triangles = (geometry.tri_indices(i) for i in range(geometry.num_tris))
+    tris = np.array([[t[0], t[1], t[2]] for t in triangles], dtype=np.uint32)
     return rr.Mesh3D(vertex_positions=vertices, triangle_indices=tris, albedo_factor=rgba)
 
 
