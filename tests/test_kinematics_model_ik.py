@@ -195,10 +195,12 @@ def test_path_following_prefers_the_nearest_solution(robot):
     """Along a 30 cm line, each target seeded with the previous answer: every step above 0.1 rad is one
     where TRAC-IK Distance, from the same seed, finds no solution within 0.1 rad either."""
     import importlib.util
+    import sys
     from pathlib import Path
 
     spec = importlib.util.spec_from_file_location("bench_ik", Path(__file__).parents[1] / "bench" / "ik.py")
     bench = importlib.util.module_from_spec(spec)
+    sys.modules["bench_ik"] = bench  # its dataclasses look their module up
     spec.loader.exec_module(bench)
     distance = bench.tracik_solver(robot, "Distance", 0.05)
     rng = np.random.default_rng(7)
