@@ -1,10 +1,13 @@
 """Task-feasibility benchmark (issue 5): one action on the paper lab, IK and collision checks included.
 
 Each case plans one action from the scene's own state (TIAGo 1.5 m north of table2), every check
-included: ontology and state checks, and for each kinematic check `kinematics.grasp.plan_grasp` (grasp
-IK with the improved solver, the dense approach collision check against the world and the robot
-itself) or `search_base_pose` where the current pose is out of reach. The robot model is loaded and its
-collision data built once before timing (reported separately). Target: `pick cup` median <= 50 ms.
+included: ontology and state checks, and for each kinematic check the whole arm motion
+(`kinematics.grasp.plan_grasp`: reach, approach, fingers closed to contact, lift, carry; `plan_place`:
+reach, insert, lower, open, retreat, the microwave as walls and door; `plan_grasp(touch=True)` for
+handles), every segment densely checked against the world and the robot itself, or `search_base_pose`
+where the current pose is out of reach. The robot model is loaded and its collision data built once
+before timing (reported separately). The former target (`pick cup` median <= 50 ms, set when only the
+approach → grasp segment was checked) is reported, not required.
 
     python bench/feasibility.py --repeats 30 --json bench_feasibility.json
 """

@@ -52,7 +52,7 @@ CARRY_RAISE_M = 0.10
 HELD_MARGIN_M = 0.001  # the held box is this much smaller per side: it rests on its support without penetrating
 # A reach whose straight joint line collides goes through the pre-pose raised and pulled back by one of
 # these (m, m), tried in turn.
-VIA_OFFSETS: tuple[tuple[float, float], ...] = ((0.10, 0.15), (0.0, 0.15), (0.20, 0.25), (0.10, 0.0))
+VIA_OFFSETS: tuple[tuple[float, float], ...] = ((0.10, 0.15), (0.0, 0.15), (0.20, 0.25))
 VIA_CONTINUITY_RAD = 0.5
 # An insertion follows its straight line: a waypoint every LINE_STEP_M, each IK within this step of the last.
 LINE_STEP_M = 0.05
@@ -500,43 +500,59 @@ def plan_grasp(
                              **common), grasp.pos_error_m
         near = tuple(o.name for o in before.obstacles_in_reach)
         common.update(approach_ik=approach, grasp_ik=grasp, obstacles_in_reach=near)
-        segments = _reach_segments(pl, before, q0, w_a, approach.q, OPEN, None, budget)
-        segments.append(pl.segment("approach", before, approach.q, grasp.q, OPEN, None))
-        bad = next((s for s in segments if s.collision.in_collision), None)
-        if bad is not None:
-            return GraspPlan(False, _failed_segment(bad), trajectory=segments[-1].trajectory, collision=bad.collision,
-                             segments=tuple(segments), **common), None
+
+        def failed(segments: list[Segment], bad: Segment, **extra) -> tuple[GraspPlan, None]:
+            return GraspPlan(False, _failed_segment(bad), trajectory=bad.trajectory, collision=bad.collision,
+                             segments=tuple(segments), **extra, **common), None
+
+        # cheapest and most constrained first: the approach, then the hand, the lift and carry; the long
+        # reach from the start last (the segments are returned in the order they are executed)
+        approaching = pl.segment("approach", before, approach.q, grasp.q, OPEN, None)
+        if approaching.collision.in_collision:
+            return failed([approaching], approaching)
         if touch:  # the arm then folds back to the ready pose (kept at the approach pose if that collides)
+            reach = _reach_segments(pl, before, q0, w_a, approach.q, OPEN, None, budget)
+            bad = next((s for s in reach if s.collision.in_collision), None)
+            if bad is not None:
+                return failed(reach + [approaching], bad)
             back = pl.segment("return", before, grasp.q, np.array(READY_CONFIGURATION), OPEN, None)
-            last = (back,) if not back.collision.in_collision else ()
-            return GraspPlan(True, "ok", trajectory=segments[-1].trajectory, collision=_total(segments),
-                             segments=tuple(segments) + last, q_end=last[0].trajectory.goal if last else approach.q,
-                             **common), None
+            segments = reach + [approaching] + ([back] if not back.collision.in_collision else [])
+            return GraspPlan(True, "ok", trajectory=approaching.trajectory, collision=_total(segments),
+                             segments=tuple(segments), q_end=segments[-1].trajectory.goal if segments[-1] is back
+                             else approach.q, **common), None
         closing = close_to_contact(robot, pl.w_T_b, grasp.q, coal.Box(*obj.size_xyz), obj.world_T_center())
         if len(closing.contacts) < MIN_TOUCHING_MOTORS:
             mm = ", ".join(f"{m.split('_')[1]} {d * 1000:.0f} mm" for m, d in zip(MOTORS, closing.distance_m))
             return GraspPlan(False, f"the fingers close without holding {obj.name} (the fingers of "
-                                    f"{MIN_TOUCHING_MOTORS} motors must touch it; closest: {mm})", trajectory=segments[-1].trajectory, collision=_total(segments),
-                             segments=tuple(segments), closing=closing, **common), None
+                                    f"{MIN_TOUCHING_MOTORS} motors must touch it; closest: {mm})",
+                             trajectory=approaching.trajectory, segments=(approaching,), closing=closing,
+                             **common), None
         hold = Hold(obj, w_g.actInv(obj.world_T_center()), closing.posture)
-        held_robot = holding(robot, hold)
-        after = pl.scene(held_robot)
+        after = pl.scene(holding(robot, hold))
         closed = after.check(grasp.q)
         if closed.in_collision:
             return GraspPlan(False, f"the closed hand collides at the grasp: {closed.describe()}",
-                             trajectory=segments[-1].trajectory, collision=closed, segments=tuple(segments),
+                             trajectory=approaching.trajectory, collision=closed, segments=(approaching,),
                              closing=closing, **common), None
         lift = pl.ik(_shifted(w_g, LIFT_M * up), grasp.q, budget)
         if not lift.success:
-            return GraspPlan(False, _ik_reason("lift", obj, distance, lift), trajectory=segments[-1].trajectory,
-                             segments=tuple(segments), closing=closing, **common), lift.pos_error_m
-        segments.append(pl.segment("lift", after, grasp.q, lift.q, closing.posture, obj.name))
-        segments.append(_carry_segment(pl, after, lift.q, w_g, approach_distance, closing.posture, obj.name, budget))
-        bad = next((s for s in segments if s.collision.in_collision), None)
-        ok = bad is None
-        return GraspPlan(ok, "ok" if ok else _failed_segment(bad), trajectory=segments[len(segments) - 3].trajectory,
-                         collision=_total(segments) if ok else bad.collision, segments=tuple(segments),
-                         closing=closing, hold=hold, q_end=segments[-1].trajectory.goal, **common), None
+            return GraspPlan(False, _ik_reason("lift", obj, distance, lift), trajectory=approaching.trajectory,
+                             segments=(approaching,), closing=closing, **common), lift.pos_error_m
+        after_contact = [pl.segment("lift", after, grasp.q, lift.q, closing.posture, obj.name)]
+        if not after_contact[0].collision.in_collision:
+            after_contact.append(_carry_segment(pl, after, lift.q, w_g, approach_distance, closing.posture, obj.name,
+                                                budget))
+        bad = next((s for s in after_contact if s.collision.in_collision), None)
+        if bad is not None:
+            return failed([approaching] + after_contact, bad, closing=closing)
+        reach = _reach_segments(pl, before, q0, w_a, approach.q, OPEN, None, budget)
+        segments = reach + [approaching] + after_contact
+        bad = next((s for s in reach if s.collision.in_collision), None)
+        if bad is not None:
+            return failed(segments, bad, closing=closing)
+        return GraspPlan(True, "ok", trajectory=approaching.trajectory, collision=_total(segments),
+                         segments=tuple(segments), closing=closing, hold=hold, q_end=segments[-1].trajectory.goal,
+                         **common), None
 
     return _candidates(attempt, obj, base_pose, info, quick_budget_s, time_budget_s, ik_retries)
 
@@ -610,23 +626,30 @@ def plan_place(
                              **common), retreat.pos_error_m
         near = tuple(o.name for o in during.obstacles_in_reach)
         common.update(approach_ik=pre, grasp_ik=place, obstacles_in_reach=near)
-        segments = _reach_segments(pl, during, q0, w_pre, pre.q, hold.posture, spot.name, budget)
-        segments += inserting
-        segments.append(pl.segment("lower", during, above.q, place.q, hold.posture, spot.name))
-        bad = next((s for s in segments if s.collision.in_collision), None)
-        if bad is not None:
-            return GraspPlan(False, _failed_segment(bad), trajectory=segments[-1].trajectory, collision=bad.collision,
+
+        def failed(segments: list[Segment], bad: Segment) -> tuple[GraspPlan, None]:
+            return GraspPlan(False, _failed_segment(bad), trajectory=bad.trajectory, collision=bad.collision,
                              segments=tuple(segments), **common), None
+
+        # the short, constrained segments first; the long reach from the start last (returned in execution order)
+        inside = inserting + [pl.segment("lower", during, above.q, place.q, hold.posture, spot.name)]
+        bad = next((s for s in inside if s.collision.in_collision), None)
+        if bad is not None:
+            return failed(inside, bad)
         released = after.check(place.q)
         if released.in_collision:
             return GraspPlan(False, f"the open hand collides at the place pose: {released.describe()}",
-                             segments=tuple(segments), collision=released, **common), None
-        segments.append(pl.segment("retreat", after, place.q, retreat.q, OPEN, None))
-        bad = next((s for s in segments if s.collision.in_collision), None)
-        ok = bad is None
-        return GraspPlan(ok, "ok" if ok else _failed_segment(bad), trajectory=segments[-2].trajectory,
-                         collision=_total(segments) if ok else bad.collision, segments=tuple(segments),
-                         q_end=retreat.q, **common), None
+                             segments=tuple(inside), collision=released, **common), None
+        inside.append(pl.segment("retreat", after, place.q, retreat.q, OPEN, None))
+        if inside[-1].collision.in_collision:
+            return failed(inside, inside[-1])
+        reach = _reach_segments(pl, during, q0, w_pre, pre.q, hold.posture, spot.name, budget)
+        segments = reach + inside
+        bad = next((s for s in reach if s.collision.in_collision), None)
+        if bad is not None:
+            return failed(segments, bad)
+        return GraspPlan(True, "ok", trajectory=inside[-2].trajectory, collision=_total(segments),
+                         segments=tuple(segments), q_end=retreat.q, **common), None
 
     # the hold fixes the hand's pose relative to the object: only the heading varies (a flip adds nothing)
     turns = [k for k, (_, flip) in enumerate(GRASP_CANDIDATES) if not flip]

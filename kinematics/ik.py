@@ -160,6 +160,12 @@ def _solve_improved(pb: _Problem, target: pin.SE3, rng: np.random.Generator, dea
 
     best = run(pb.seed)
     iterations = best.iterations
+    if continuity is not None and not (best.inside and done(best)):
+        # continuation: follow the solution branch of the seed through intermediate targets
+        tracked, its = _continuation(pb, target, lo, hi, weights_sq, lm)
+        iterations += its
+        if _better(best, tracked, key):
+            best = tracked
     restart, after_success = 0, 0
     while time.perf_counter() < deadline:
         if best.inside:
@@ -178,6 +184,25 @@ def _solve_improved(pb: _Problem, target: pin.SE3, rng: np.random.Generator, dea
                 break
         restart += 1
     return best.q, iterations
+
+
+CONTINUATION_STEPS = 4
+
+
+def _continuation(pb: _Problem, target: pin.SE3, lo: np.ndarray, hi: np.ndarray, weights_sq: np.ndarray,
+                  lm: LMSettings) -> tuple[LMOutcome, int]:
+    """LM through CONTINUATION_STEPS targets on the geodesic from the seed's pose to the target, each from the last."""
+    start = pb.robot.fk(pb.seed, pb.robot.model.frames[pb.frame_id].name)
+    turn = pin.log3(target.rotation @ start.rotation.T)
+    q, iterations, out = pb.seed, 0, None
+    for k in range(1, CONTINUATION_STEPS + 1):
+        f = k / CONTINUATION_STEPS
+        R = np.ascontiguousarray(pin.exp3(f * turn) @ start.rotation)
+        p = np.ascontiguousarray(start.translation + f * (target.translation - start.translation))
+        out = refine(pb.arrays, R, p, q, pb.seed, weights_sq, lo, hi, pb.tol_pos, pb.tol_rot, lm)
+        iterations += out.iterations
+        q = out.q
+    return out, iterations  # type: ignore[return-value]
 
 
 def _solve_lm_restarts(pb: _Problem, target: pin.SE3, rng: np.random.Generator, deadline: float) -> tuple[np.ndarray, int]:
@@ -246,8 +271,10 @@ def solve_ik(
     extra_restarts: restart rounds spent after a success whose motion exceeds motion_threshold, looking
     for a solution that moves the joints less (the best by motion wins).
     continuity: path-following mode (rad; improved method only): with seed = the previous solution,
-    prefer the nearest solution: accept only one whose every joint is within continuity of the seed
-    (searching until time_budget_s otherwise) and return the one with the smallest largest joint step.
+    prefer the nearest solution: LM from the seed, then LM through intermediate targets from the seed's
+    pose (continuation, following the seed's solution branch), then restarts near the seed; accept only
+    a solution whose every joint is within continuity of the seed (searching until time_budget_s
+    otherwise) and return the one with the smallest largest joint step.
     rng: restart randomness (default: a fresh generator seeded with 0, so results are reproducible).
     Raises InvalidTargetError / UnknownFrameError / InvalidConfigurationError / InvalidArgumentError on
     bad input; an unreachable target returns status "unreachable" with the best pose found.

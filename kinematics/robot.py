@@ -105,9 +105,11 @@ class TiagoModel:
     Frames: the model's root is `base_footprint` (on the ground, under the base centre), so every
     placement returned by `fk` is `base_T_<frame>`; compose with `world_T_base(x, y, yaw)` for the home.
     Joints not in the chain are locked at `locked_configuration` (neutral; torso at `torso_height`).
+    Collision meshes are replaced by their convex hulls (`solidify`) unless solid=False.
     """
 
-    def __init__(self, *, with_torso: bool = False, torso_height: float = 0.0, variant: str = "tiago") -> None:
+    def __init__(self, *, with_torso: bool = False, torso_height: float = 0.0, variant: str = "tiago",
+                 solid: bool = True) -> None:
         robot = erd.load(variant)
         self.urdf_path: Path = Path(robot.urdf) if hasattr(robot, "urdf") else Path()
         self.full_model: pin.Model = robot.model
@@ -126,7 +128,8 @@ class TiagoModel:
         locked[self.full_model.joints[torso_id].idx_q] = torso_height
         self.locked_configuration: np.ndarray = locked
 
-        self.solid_meshes = solidify(self.full_collision_model)  # before reduction: the reduced model shares them
+        # before reduction, so the reduced model shares the hulls; solid=False keeps the surface meshes (to compare)
+        self.solid_meshes = solidify(self.full_collision_model) if solid else 0
         kept = {self._full_joint_id(name) for name in self.joint_names}
         self._to_lock = [j for j in range(1, self.full_model.njoints) if j not in kept]
         self._reduce(())
