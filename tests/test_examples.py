@@ -12,11 +12,11 @@ import pytest
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 
 
-def run(name: str, *args: str) -> str:
+def run(name: str, *args: str, returncode: int = 0) -> str:
     env = {k: v for k, v in os.environ.items() if k not in ("SEMANTIC_TWIN_URL", "SEMANTIC_TWIN_TOKEN")}
     proc = subprocess.run([sys.executable, str(EXAMPLES / name), *args], capture_output=True, text=True,
                           timeout=180, env=env, cwd=EXAMPLES.parent)
-    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert proc.returncode == returncode, proc.stdout + proc.stderr
     return proc.stdout
 
 
@@ -27,16 +27,13 @@ def test_what_can_be_done_lists_heatables_and_openables():
     assert "heat(pot)? False" in out and "rule Microwave: no Metal objects" in out
 
 
-def test_heat_milk_simulates_without_touching_the_twin():
-    out = run("heat_milk.py")
-    assert "after: milk would be Hot, inside microwave" in out
-    assert "twin:  milk is Cold, inside fridge (untouched" in out
-    assert "open(object=fridge)" in out and "toggle_on(object=microwave)" in out
-
-
-def test_heat_milk_commit_writes_the_in_process_twin():
-    out = run("heat_milk.py", "--commit")
-    assert "twin:  milk is Hot, inside microwave (committed)" in out
+def test_heat_milk_is_refused_with_the_kinematic_reason():
+    """The 0.20 m carton held in the Hey5 does not fit through the checked placement into the 0.217 m cavity
+    (docs/feasibility.md, Limitations): the example prints the plan's checks and exits 1, nothing simulated."""
+    out = run("heat_milk.py", returncode=1)
+    assert "feasible: False" in out and "why not: kinematic.place: placing of milk" in out
+    assert "[ok ] kinematic.grasp" in out and "fingers closed to contact" in out  # the milk itself was picked
+    assert "after:" not in out and "committed" not in out
 
 
 def test_cup_in_microwave():

@@ -62,15 +62,15 @@ def test_unknown_objects_and_actions_are_4xx(server):
 
 def test_simulate_then_commit_needs_the_token(server):
     url, world = server
-    body = {"action": "heat", "object": "milk"}
-    sim = httpx.post(url + "/tasks/simulate", json=body, timeout=60).json()
+    body = {"action": "heat", "object": "cup"}
+    sim = httpx.post(url + "/tasks/simulate", json=body, timeout=120).json()
     assert sim["applied"] and not sim["committed"]
-    assert sim["changes"]["milk"]["state"]["temperature"] == ["Cold", "Hot"]
-    assert sim["objects"]["milk"]["relations"]["inside"] == "microwave"
-    assert world.get("paper_lab", "milk").relations.inside == "fridge"  # the live twin is untouched
-    r = httpx.post(url + "/tasks/simulate", json={**body, "commit": True}, timeout=60)
+    assert sim["changes"]["cup"]["state"]["temperature"][1] == "Hot"
+    assert sim["objects"]["cup"]["relations"]["inside"] == "microwave"
+    assert world.get("paper_lab", "cup").relations.on_top_of == "table2"  # the live twin is untouched
+    r = httpx.post(url + "/tasks/simulate", json={**body, "commit": True}, timeout=120)
     assert r.status_code == 401
-    assert world.get("paper_lab", "milk").relations.inside == "fridge"
+    assert world.get("paper_lab", "cup").relations.on_top_of == "table2"
 
 
 def test_client_methods(server):
