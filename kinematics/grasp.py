@@ -253,6 +253,19 @@ def holding(robot: TiagoModel, hold: Hold) -> TiagoModel:
                          (Attached(hold.obj.name, GRASP_FRAME, T, coal.Box(*size)),))
 
 
+# Planning IK is bounded by restart rounds, not by the clock, so a plan's verdict does not depend on the
+# machine's load: a budget of b seconds allows b / RESTART_ROUND_S rounds (~0.25 ms each unloaded), with a
+# wall-clock safety net far above it.
+RESTART_ROUND_S = 0.00025
+PLANNING_IK_SAFETY_S = 1.0
+
+
+def planning_ik(robot: TiagoModel, base_T_target: pin.SE3, seed: np.ndarray, budget: float, **options) -> IKResult:
+    """solve_ik of hand_grasping_frame with max_restarts = budget / RESTART_ROUND_S (deterministic under load)."""
+    return solve_ik(robot, base_T_target, seed=seed, frame=GRASP_FRAME, time_budget_s=PLANNING_IK_SAFETY_S,
+                    max_restarts=max(1, int(round(budget / RESTART_ROUND_S))), **options)
+
+
 class _Planner:
     """Shared machinery of plan_grasp / plan_place / plan_touch for one robot, base pose and obstacle set."""
 
@@ -269,9 +282,9 @@ class _Planner:
             self._scenes[key] = CollisionScene(robot, self.w_T_b, self.obstacles + extra)
         return self._scenes[key]
 
-    def ik(self, world_T_target: pin.SE3, seed: np.ndarray, budget: float) -> IKResult:
-        return solve_ik(self.robot, self.w_T_b.actInv(world_T_target), seed=seed, frame=GRASP_FRAME,
-                        time_budget_s=budget)
+    def ik(self, world_T_target: pin.SE3, seed: np.ndarray, budget: float, **options) -> IKResult:
+        """IK of the grasp frame at a world pose (`planning_ik`)."""
+        return planning_ik(self.robot, self.w_T_b.actInv(world_T_target), seed, budget, **options)
 
     def segment(self, name: str, scene: CollisionScene, q_a: np.ndarray, q_b: np.ndarray, hand: HandPosture,
                 held: str | None) -> Segment:
@@ -342,8 +355,7 @@ def _reach_segments(pl: _Planner, scene: CollisionScene, q0: np.ndarray, world_T
     vias = []
     for raise_m, back_m in VIA_OFFSETS:
         waypoint = _shifted(world_T_pre, np.array([0.0, 0.0, raise_m]) - back_m * x)
-        via = solve_ik(pl.robot, pl.w_T_b.actInv(waypoint), seed=q_pre, frame=GRASP_FRAME, time_budget_s=budget,
-                       continuity=VIA_CONTINUITY_RAD)
+        via = pl.ik(waypoint, q_pre, budget, continuity=VIA_CONTINUITY_RAD)
         if via.success:
             vias.append(via.q)
     for via in vias:
@@ -364,8 +376,7 @@ def _line_segments(pl: _Planner, name: str, scene: CollisionScene, q_a: np.ndarr
     segments, q, ik = [], q_a, None
     for k in range(1, n + 1):
         w = pin.SE3(w_b.rotation, w_a.translation + (w_b.translation - w_a.translation) * k / n)
-        ik = solve_ik(pl.robot, pl.w_T_b.actInv(w), seed=q, frame=GRASP_FRAME, time_budget_s=budget,
-                      continuity=LINE_CONTINUITY_RAD)
+        ik = pl.ik(w, q, budget, continuity=LINE_CONTINUITY_RAD)
         if not ik.success:
             return segments, ik
         segments.append(pl.segment(name if n == 1 else f"{name} ({k}/{n})", scene, q, ik.q, hand, held))
@@ -384,7 +395,7 @@ def _carry_segment(pl: _Planner, scene: CollisionScene, q_lift: np.ndarray, w_gr
     up = 1.0 if w_grasp.rotation[2, 2] > 0 else -1.0  # the hold keeps the hand's spread axis vertical
     R = np.column_stack([[1.0, 0.0, 0.0], [0.0, up, 0.0], [0.0, 0.0, up]])
     for xyz in CARRY_POSITIONS:
-        ik = solve_ik(pl.robot, pin.SE3(R, np.array(xyz)), seed=q_lift, frame=GRASP_FRAME, time_budget_s=budget)
+        ik = planning_ik(pl.robot, pin.SE3(R, np.array(xyz)), q_lift, budget)
         if ik.success:
             seg = pl.segment("carry", scene, q_lift, ik.q, hand, held)
             if not seg.collision.in_collision:

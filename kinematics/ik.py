@@ -127,7 +127,7 @@ CONTINUITY_SPREADS: tuple[float, ...] = (0.02, 0.05, 0.1, 0.2, 1.0)
 
 def _solve_improved(pb: _Problem, target: pin.SE3, rng: np.random.Generator, deadline: float,
                     extra_restarts: int, motion_threshold: float, lm: LMSettings, swarm: SwarmSettings,
-                    continuity: float | None) -> tuple[np.ndarray, int]:
+                    continuity: float | None, max_restarts: int | None) -> tuple[np.ndarray, int]:
     """LM from the seed, then swarm-scored restart rounds until an acceptable solution or the deadline.
 
     Default: acceptable = inside tolerance; a success whose weighted motion exceeds motion_threshold
@@ -167,7 +167,7 @@ def _solve_improved(pb: _Problem, target: pin.SE3, rng: np.random.Generator, dea
         if _better(best, tracked, key):
             best = tracked
     restart, after_success = 0, 0
-    while time.perf_counter() < deadline:
+    while time.perf_counter() < deadline and (max_restarts is None or restart < max_restarts):
         if best.inside:
             if done(best) or (continuity is None and after_success >= extra_restarts):
                 break
@@ -260,6 +260,7 @@ def solve_ik(
     lm_settings: LMSettings = LMSettings(),
     swarm_settings: SwarmSettings = SwarmSettings(),
     continuity: float | None = None,
+    max_restarts: int | None = None,
 ) -> IKResult:
     """Joint vector placing `frame` (default arm_tool_link) at `target`, with FK-verified status and errors.
 
@@ -276,6 +277,8 @@ def solve_ik(
     a solution whose every joint is within continuity of the seed (searching until time_budget_s
     otherwise) and return the one with the smallest largest joint step.
     rng: restart randomness (default: a fresh generator seeded with 0, so results are reproducible).
+    max_restarts: at most this many restart rounds (with a generous time_budget_s the answer then does
+    not depend on the machine's load: what a planner that must give the same verdict every time uses).
     Raises InvalidTargetError / UnknownFrameError / InvalidConfigurationError / InvalidArgumentError on
     bad input; an unreachable target returns status "unreachable" with the best pose found.
     """
@@ -289,6 +292,8 @@ def solve_ik(
         raise InvalidArgumentError("time_budget_s must be positive and finite")
     if continuity is not None and not (continuity > 0 and math.isfinite(continuity)):
         raise InvalidArgumentError("continuity must be a positive, finite joint step (rad)")
+    if max_restarts is not None and not (isinstance(max_restarts, int) and max_restarts >= 0):
+        raise InvalidArgumentError("max_restarts must be a non-negative integer")
     if continuity is not None and method != "improved":
         raise InvalidArgumentError("continuity is an option of the improved method")
     pb = _problem(robot, frame, seed, tol_pos, tol_rot)
@@ -296,7 +301,7 @@ def solve_ik(
     deadline = t0 + time_budget_s
     if method == "improved":
         q, iterations = _solve_improved(pb, base_T_target, rng, deadline, extra_restarts, motion_threshold, lm_settings,
-                                       swarm_settings, continuity)
+                                       swarm_settings, continuity, max_restarts)
     elif method == "lm":
         q, iterations = _solve_lm_restarts(pb, base_T_target, rng, deadline)
     else:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 from collections.abc import Iterable, Mapping
@@ -271,17 +272,16 @@ FLAT_GRASP_Z_M = 0.06
 
 
 def grasp_target(o: TwinObject, pose: tuple[float, float, float, float] | None = None) -> GraspObject:
-    """The grasp target for o (at its pose or the given x, y, z, yaw).
+    """The grasp target for o (its box at its pose or at the given x, y, z, yaw).
 
-    The kinematics package plans side grasps at half the object's height; for a flat object that puts
-    the fingers into its support, so the target box is raised to put the grasp frame FLAT_GRASP_Z_M
-    above the support (a stand-in for the top grasp the package does not offer).
+    The side grasp closes the fingers 0.06–0.13 m above the object's bottom; a flat object (lower than
+    FLAT_M) is raised to a 2·FLAT_GRASP_Z_M box, a stand-in for the top grasp the package does not offer:
+    the fingers then close on that box, not on the flat object itself (docs/feasibility.md, Limitations).
     """
     x, y, z, yaw = pose if pose is not None else (o.pose.x, o.pose.y, o.pose.z, o.pose.yaw)
-    h = o.size.z
-    if h < FLAT_M:
-        h = 2 * FLAT_GRASP_Z_M
-    return GraspObject(o.id, x, y, z, yaw, (o.size.x, o.size.y, h))
+    box = as_grasp_object(o)
+    h = box.size_xyz[2] if box.size_xyz[2] >= FLAT_M else 2 * FLAT_GRASP_Z_M
+    return dataclasses.replace(box, x=x, y=y, z=z, yaw=yaw, size_xyz=(box.size_xyz[0], box.size_xyz[1], h))
 
 
 def opening(r: TwinObject, towards: tuple[float, float]) -> float:
