@@ -7,16 +7,22 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from kinematics.chain import SerialChain, rotation_angles
+from kinematics.chain import SerialChain
+from kinematics.lm import ChainArrays, score
 
 PAPER_PARTICLES = 50
-PAPER_W = (0.9, 0.4)  # Ws, We
-PAPER_C1 = (1.5, 2.5)
+PAPER_W = (0.9, 0.4)  # Ws, We: the paper's values
+PAPER_C1 = (1.5, 2.5)  # the paper's values
+# ASSUMPTION about the paper: it gives C2's schedule only as "the opposite of C1"; we read that as
+# C2 from 2.5 down to 1.5 (the usual time-varying-acceleration PSO pairing).
 PAPER_C2 = (2.5, 1.5)
 
 
 def schedule(t: float, T: float, start: float, end: float) -> float:
-    """The paper's quadratic schedule (start−end)(t/T)² + (end−start)(2t/T) + start: start at t=0, end at t=T."""
+    """The paper's quadratic schedule (start−end)(t/T)² + (end−start)(2t/T) + start: start at t=0, end at t=T.
+
+    paper_pso evaluates it at t = 1 … T (iteration t of T), so the last iteration uses the end value.
+    """
     x = t / T
     return (start - end) * x * x + (end - start) * 2.0 * x + start
 
@@ -32,7 +38,7 @@ def cognitive_coefficient(t: float, T: float) -> float:
 
 
 def social_coefficient(t: float, T: float) -> float:
-    """C2(t), from 2.5 to 1.5."""
+    """C2(t), from 2.5 to 1.5 (an assumption about the paper, see PAPER_C2)."""
     return schedule(t, T, *PAPER_C2)
 
 
@@ -74,6 +80,10 @@ class PaperSettings:
     - positions leaving the limits are clamped and that velocity component is zeroed.
     - ωP ~ U(0, 1) is drawn once per solve, so that pBest/gBest compare values of one fitness.
     - θ(j−1) is the seed (the arm's current configuration).
+    - r1, r2 ~ U(0, 1) are drawn afresh every iteration for every particle and every joint (arrays of
+      shape (particles, joints)), not one scalar per iteration or per particle.
+    - iterations are numbered t = 1 … T, so W, C1 and C2 reach their end values at t = T.
+    - C2 runs from 2.5 to 1.5: an assumption (PAPER_C2).
     """
 
     particles: int = PAPER_PARTICLES
@@ -118,9 +128,9 @@ def paper_pso(
     p_best, p_best_f = X.copy(), f.copy()
     g = int(np.argmin(f))
     g_best, g_best_f = X[g].copy(), float(f[g])
-    for t in range(T):
+    for t in range(1, T + 1):  # t = T is the last iteration: the schedules end at their end values
         W, C1, C2 = inertia_weight(t, T), cognitive_coefficient(t, T), social_coefficient(t, T)
-        r1, r2 = rng.random((n, dof)), rng.random((n, dof))
+        r1, r2 = rng.random((n, dof)), rng.random((n, dof))  # per particle and per joint
         V = W * V + C1 * r1 * (p_best - X) + C2 * r2 * (g_best - X)
         V = np.clip(V, -v_max, v_max)
         X = X + V
@@ -151,19 +161,18 @@ def lexicographic_cost(
 
 @dataclass(frozen=True)
 class SwarmSettings:
-    """Improved swarm: seed-centred initial cloud, constriction coefficients, few iterations (LM does the rest)."""
+    """Improved swarm: a seed-centred cloud scored on the lexicographic cost; its best particles start LM.
+
+    Velocity updates were measured slower than spending the same time in LM restarts (docs/kinematics.md),
+    so the swarm is a scored initialisation: no iterations.
+    """
 
     particles: int = 24
-    iterations: int = 0
-    inertia: float = 0.729  # Clerc–Kennedy constriction values
-    cognitive: float = 1.49
-    social: float = 1.49
-    velocity_clamp_fraction: float = 0.2
-    starts: int = 3  # best distinct pBests handed to LM per restart
+    starts: int = 3  # best particles handed to LM per restart
 
 
 def improved_swarm(
-    chain: SerialChain,
+    chain: ChainArrays,
     base_T_target: pin.SE3,
     seed: np.ndarray,
     lower: np.ndarray,
@@ -174,40 +183,17 @@ def improved_swarm(
     spread: float,
     rng: np.random.Generator,
     settings: SwarmSettings = SwarmSettings(),
-    starts: int = 3,
 ) -> np.ndarray:
-    """Vectorised swarm on the lexicographic cost; returns the `starts` best distinct particles (pBests) for LM.
+    """The `settings.starts` best particles of a cloud N(seed, (spread·range)²) clipped to the limits (uniform if spread ≥ 1).
 
-    The cloud is N(seed, (spread·range)²) clipped to the limits (spread ≥ 1 means uniform), so that
-    early restarts stay near the seed and favour small joint motion.
+    Scored by the compiled lexicographic cost (`lm.score`), so that early restarts stay near the seed
+    and favour small joint motion.
     """
     n, dof = settings.particles, len(seed)
-    span = upper - lower
     if spread >= 1.0:
         X = rng.uniform(lower, upper, size=(n, dof))
     else:
-        X = np.clip(seed + rng.normal(0.0, spread, size=(n, dof)) * span, lower, upper)
-    V = np.zeros((n, dof))
-    v_max = settings.velocity_clamp_fraction * span
-    R_t, p_t = base_T_target.rotation, base_T_target.translation
-
-    def cost(Q: np.ndarray) -> np.ndarray:
-        R, p = chain.forward(Q)
-        D = Q - seed
-        return lexicographic_cost(
-            np.linalg.norm(p - p_t, axis=1), rotation_angles(R_t, R), (D * D) @ weights_sq, tol_pos, tol_rot
-        )
-
-    f = cost(X)
-    p_best, p_best_f = X.copy(), f.copy()
-    for _ in range(settings.iterations):
-        g_best = p_best[int(np.argmin(p_best_f))]
-        r1, r2 = rng.random((n, dof)), rng.random((n, dof))
-        V = settings.inertia * V + settings.cognitive * r1 * (p_best - X) + settings.social * r2 * (g_best - X)
-        V = np.clip(V, -v_max, v_max)
-        X = np.clip(X + V, lower, upper)
-        f = cost(X)
-        improved = f < p_best_f
-        p_best[improved], p_best_f[improved] = X[improved], f[improved]
-    order = np.argsort(p_best_f)
-    return p_best[order[:starts]]
+        X = np.clip(seed + rng.normal(0.0, spread, size=(n, dof)) * (upper - lower), lower, upper)
+    f = score(chain, np.ascontiguousarray(base_T_target.rotation), np.ascontiguousarray(base_T_target.translation),
+              X, seed, weights_sq, tol_pos, tol_rot)
+    return X[np.argsort(f)[: settings.starts]]

@@ -3,8 +3,8 @@
 One concept per module: `paths` (entity layout and timeline), `robot` (TIAGo meshes posed by
 Pinocchio FK), `household` (objects as boxes), `semantic` (labels, state colours, relations, map),
 `physical` (trajectories, end-effector path, grasp poses, contacts), `blueprint`, `scene` (a home's
-objects logged and kept current), `live` (a World's changes streamed as they are committed),
-`viewer` (starting a viewer on 127.0.0.1) and `demo` (the main job's recording). Every function takes the
+objects logged and kept current), `live` (a World's changes streamed as they are committed) and
+`viewer` (starting a viewer on 127.0.0.1); the main job's recording is `semantic_twin.app.demo`. Every function takes the
 `rr.RecordingStream` explicitly; nothing uses Rerun's global recording.
 """
 
