@@ -357,12 +357,12 @@ class World:
     def sparql_update(self, sparql: str, *, home: str) -> list[str]:
         """Apply a SPARQL update confined to one home graph, re-deriving what it changed; return changed ids.
 
-        The update is tried on a scratch copy of the home first (see `confined_update`); what it changed
-        is then written back as one transaction with type closures, relations and thermal links re-derived.
+        Its concrete changes are found first (see `confined_update`) and validated; they are then written
+        back as one transaction with type closures, relations and thermal links re-derived.
         """
         with self._lock, self.store.write_lock:
             st = self._home(home)
-            changed, extras = confined_changes(st, self.ontology, _with_prefixes(sparql))
+            changed, extras = confined_changes(st, self.ontology, self.store, _with_prefixes(sparql))
             if changed:
                 self._apply(st, changed, extras)
             return sorted(changed)
