@@ -216,7 +216,7 @@ def _decode(st: HomeState, onto: Ontology, before: Triples,
     g = home_iri(home)
     prefix = object_iri(home, "")
     touched = set(after)
-    if touched & ({g} | {object_iri(home, r) for r in st.rooms}):
+    if g in touched or any(s.startswith(prefix) and s[len(prefix):] in st.rooms for s in touched):
         raise InvalidQueryError("updates may change objects, not the home's label or rooms")
     # Only the subjects the update touched are decoded and validated again.
     subset = [t for ts in after.values() for t in ts]
