@@ -176,6 +176,8 @@ class QueryRunner:
         """Run one query and serialise its result in the negotiated format (runs on a worker thread)."""
         if named_graphs and default_graph is None and home is None:
             default_graph = []  # SPARQL 1.1 Protocol §2.1.4: named-graph-uri alone → empty default graph
+        if default_graph and named_graphs is None:
+            named_graphs = []  # and default-graph-uri alone → no named graphs
         limit = getattr(self.world.store, "time_limit", None)  # RemoteStore: the HTTP call gets the deadline
         with limit(deadline - time.monotonic()) if limit is not None else contextlib.nullcontext():
             result = self.world.query(sparql, home=home, default_graph=default_graph, named_graphs=named_graphs)

@@ -14,6 +14,7 @@ import httpx
 import pyoxigraph as ox
 
 from .errors import InvalidQueryError, QueryTimeoutError, StoreError, WriteConflictError
+from .sparql_text import has_dataset_clause
 
 QueryResult = Union[ox.QuerySolutions, ox.QueryBoolean, list[ox.Triple], ox.QueryTriples]
 
@@ -50,7 +51,11 @@ class Store(Protocol):
         ...
 
     def query(self, sparql: str, *, default_graph: list[str] | None = None,
-              named_graphs: list[str] | None = None, union_default_graph: bool = False) -> QueryResult: ...
+              named_graphs: list[str] | None = None, union_default_graph: bool = False) -> QueryResult:
+        """Run a query. `default_graph` / `named_graphs` (None: not given) override the query's FROM / FROM NAMED;
+        `union_default_graph` makes the default graph the union of all graphs, unless a dataset is given or
+        the query names its own."""
+        ...
 
     def update(self, sparql: str) -> None: ...
 
@@ -87,6 +92,11 @@ def conditional_update(graph: str, revision: Revision, deletes: Sequence[str], i
             f"WHERE {{ GRAPH <{graph}> {{ {old} }} }}")
 
 
+def _union(sparql: str, union: bool, default_graph: list[str] | None, named_graphs: list[str] | None) -> bool:
+    """Whether the default graph is the union of all graphs: asked for, and no dataset given or named in the query."""
+    return union and default_graph is None and named_graphs is None and not has_dataset_clause(sparql)
+
+
 def _graphs(iris: list[str] | None) -> list[ox.NamedNode] | None:
     return None if iris is None else [ox.NamedNode(i) for i in iris]
 
@@ -119,7 +129,7 @@ class EmbeddedStore:
                 sparql,
                 default_graph=_graphs(default_graph),
                 named_graphs=_graphs(named_graphs),
-                use_default_graph_as_union=union_default_graph and default_graph is None,
+                use_default_graph_as_union=_union(sparql, union_default_graph, default_graph, named_graphs),
             )
         except SyntaxError as exc:
             raise InvalidQueryError(f"malformed SPARQL query: {exc}") from exc
@@ -227,7 +237,7 @@ class RemoteStore:
               named_graphs: list[str] | None = None, union_default_graph: bool = False) -> QueryResult:
         params: list[tuple[str, str]] = [("default-graph-uri", g) for g in default_graph or []]
         params += [("named-graph-uri", g) for g in named_graphs or []]
-        if union_default_graph and default_graph is None:
+        if _union(sparql, union_default_graph, default_graph, named_graphs):
             params.append(("union-default-graph", ""))  # Oxigraph's extension of the protocol
         resp = self._post(
             self.query_url, params=params, content=sparql.encode(),

@@ -11,15 +11,7 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 
-_TOKEN = re.compile(r"""
-    (?P<ws>\s+)
-  | (?P<comment>\#[^\n]*)
-  | (?P<str>\"\"\"(?:[^"\\]|\\.|"(?!""))*\"\"\"|'''(?:[^'\\]|\\.|'(?!''))*'''|"(?:[^"\\\n]|\\.)*"|'(?:[^'\\\n]|\\.)*')
-  | (?P<iri><[^<>"{}|^`\\\x00-\x20]*>)
-  | (?P<punct>[{};])
-  | (?P<word>[^\s{};<>"'\#]+)
-  | (?P<other>.)
-""", re.VERBOSE | re.DOTALL)
+from ..sparql_text import tokens
 
 
 @dataclass(frozen=True)
@@ -41,19 +33,9 @@ class UpdateShape:
     operations: tuple[tuple[str, Operation], ...]
 
 
-def _tokens(text: str) -> list[tuple[str, str, int, int]]:
-    out = []
-    for m in _TOKEN.finditer(text):
-        kind = m.lastgroup or "other"
-        if kind in ("ws", "comment"):
-            continue
-        out.append((kind, m.group(), m.start(), m.end()))
-    return out
-
-
 def update_shape(text: str) -> UpdateShape | None:
     """The operations of `text` if every one has a recognised shape (None: take the general path)."""
-    toks = _tokens(text)
+    toks = tokens(text)
     # Match braces once: the end token index of each "{".
     close: dict[int, int] = {}
     stack: list[int] = []
