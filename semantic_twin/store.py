@@ -92,12 +92,12 @@ def conditional_update(graph: str, revision: Revision, deletes: Sequence[str], i
             f"WHERE {{ GRAPH <{graph}> {{ {old} }} }}")
 
 
-def _union(sparql: str, union: bool, default_graph: list[str] | None, named_graphs: list[str] | None) -> bool:
+def default_graph_is_union(sparql: str, union: bool, default_graph: list[str] | None, named_graphs: list[str] | None) -> bool:
     """Whether the default graph is the union of all graphs: asked for, and no dataset given or named in the query."""
     return union and default_graph is None and named_graphs is None and not has_dataset_clause(sparql)
 
 
-def _graphs(iris: list[str] | None) -> list[ox.NamedNode] | None:
+def _graphs(iris: list[str] | None) -> Any:
     return None if iris is None else [ox.NamedNode(i) for i in iris]
 
 
@@ -129,7 +129,7 @@ class EmbeddedStore:
                 sparql,
                 default_graph=_graphs(default_graph),
                 named_graphs=_graphs(named_graphs),
-                use_default_graph_as_union=_union(sparql, union_default_graph, default_graph, named_graphs),
+                use_default_graph_as_union=default_graph_is_union(sparql, union_default_graph, default_graph, named_graphs),
             )
         except SyntaxError as exc:
             raise InvalidQueryError(f"malformed SPARQL query: {exc}") from exc
@@ -237,7 +237,7 @@ class RemoteStore:
               named_graphs: list[str] | None = None, union_default_graph: bool = False) -> QueryResult:
         params: list[tuple[str, str]] = [("default-graph-uri", g) for g in default_graph or []]
         params += [("named-graph-uri", g) for g in named_graphs or []]
-        if _union(sparql, union_default_graph, default_graph, named_graphs):
+        if default_graph_is_union(sparql, union_default_graph, default_graph, named_graphs):
             params.append(("union-default-graph", ""))  # Oxigraph's extension of the protocol
         resp = self._post(
             self.query_url, params=params, content=sparql.encode(),
@@ -256,7 +256,7 @@ class RemoteStore:
 
     def values(self, subject: str, predicate: str, graph: str) -> list[str]:
         rows = self.query(f"SELECT ?v WHERE {{ GRAPH <{graph}> {{ <{subject}> <{predicate}> ?v }} }}")
-        return sorted(r["v"].value for r in rows)  # type: ignore[union-attr]
+        return sorted(r["v"].value for r in rows)
 
     def update(self, sparql: str) -> None:
         self._post(self.update_url, content=sparql.encode(),

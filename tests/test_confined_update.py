@@ -7,7 +7,7 @@ import pytest
 from semantic_twin.errors import InvalidQueryError, TwinError
 from semantic_twin.world import World
 from semantic_twin.world.confined_update import _decode, _live_changes, _scratch_changes
-from semantic_twin.world.facade import _with_prefixes
+from semantic_twin.world import with_prefixes
 from semantic_twin.world.update_shape import update_shape
 
 HOME = "paper_lab"
@@ -27,7 +27,7 @@ LIVE = [
     f'INSERT DATA {{ {CUP} rdfs:label "the blue cup" }}',
     f'INSERT DATA {{ {CUP} rdfs:label "a" }} ; DELETE DATA {{ {CUP} rdfs:label "a" }} ; '
     f'INSERT DATA {{ GRAPH <{G}> {{ {CUP} rdfs:label "b" }} }}',
-    f'DELETE {{ ?o rdfs:label ?l }} INSERT {{ ?o rdfs:label "relabelled" }} WHERE {{ ?o a :Drinkware OPTIONAL {{ ?o rdfs:label ?l }} }}',
+    'DELETE { ?o rdfs:label ?l } INSERT { ?o rdfs:label "relabelled" } WHERE { ?o a :Drinkware OPTIONAL { ?o rdfs:label ?l } }',
     f"INSERT {{ <{G}/cup2> ?p ?o }} WHERE {{ {CUP} ?p ?o FILTER(?p NOT IN (:onTopOf, :near, :canBeHeatedBy)) }}",
     "INSERT { ?o :isFilled true } WHERE { ?o a :Cup FILTER(false) }",  # no solutions: no change
     f'PREFIX ex: <{G}/> INSERT DATA {{ ex:cup rdfs:label "via a prefix" }}',
@@ -48,7 +48,7 @@ REFUSED = [
 
 def _both(lab: World, sparql: str):
     st = lab._home(HOME)
-    text = _with_prefixes(sparql)
+    text = with_prefixes(sparql)
     live = _live_changes(st, lab.store, text)
     assert live is not None, "the live path should take this shape"
     scratch = _scratch_changes(st, lab.ontology, text)
@@ -65,7 +65,7 @@ def test_live_path_matches_the_scratch_copy(lab: World, sparql: str) -> None:
 @pytest.mark.parametrize("sparql", REFUSED)
 def test_refusals_match_the_scratch_copy(lab: World, sparql: str) -> None:
     st = lab._home(HOME)
-    text = _with_prefixes(sparql)
+    text = with_prefixes(sparql)
 
     def outcome(find):  # the error type either path ends in
         try:

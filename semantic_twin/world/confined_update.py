@@ -115,9 +115,9 @@ def _solutions(store: Store, g: str, prologue: str, op: Operation) -> tuple[list
         result = store.query(f"{prologue}\nSELECT * WHERE {op.where}", default_graph=default, named_graphs=[g])
     except InvalidQueryError as exc:
         raise InvalidQueryError(f"malformed SPARQL update: {exc}") from exc
-    names = [v.value for v in result.variables]  # type: ignore[union-attr]
+    names = [v.value for v in result.variables]
     rows = []
-    for sol in result:  # type: ignore[union-attr]
+    for sol in result:
         row = [sol[n] for n in names]
         if any(isinstance(v, (ox.BlankNode, ox.Triple)) for v in row):
             return None  # VALUES cannot carry them: take the general path
@@ -153,7 +153,7 @@ def _subject_triples(store: Store, g: str, subjects: set[str]) -> Triples:
     values = " ".join(f"<{s}>" for s in sorted(subjects))
     found = store.query(f"CONSTRUCT {{ ?s ?p ?o }} WHERE {{ GRAPH <{g}> {{ VALUES ?s {{ {values} }} ?s ?p ?o }} }}")
     scratch = ox.Store()
-    scratch.extend(ox.Quad(t.subject, t.predicate, t.object) for t in found)  # type: ignore[union-attr]
+    scratch.extend(ox.Quad(t.subject, t.predicate, t.object) for t in found)
     for q in scratch:
         out[q.subject.value].add(ox.Triple(q.subject, q.predicate, q.object))
     return out

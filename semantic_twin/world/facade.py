@@ -15,7 +15,7 @@ from .. import codec
 from ..codec import Fact, Room, Rooms, decode_home, home_iri, spec_to_object
 from ..errors import DuplicateHomeError, DuplicateObjectError, TwinError, UnknownHomeError, WriteConflictError
 from ..objects import Pose, Size, TwinObject, check_id
-from ..ontology import H, RDFS, Ontology
+from ..ontology import H, RDFS, Ontology, to_ntriples
 from ..store import EmbeddedStore, QueryResult, Revision, Store, open_store
 from ..thermal import thermal_check
 from . import questions, snapshot
@@ -30,7 +30,8 @@ PREFIXES = f"PREFIX : <{H}>\nPREFIX rdfs: <{RDFS}>\n"
 Listener = Callable[[str, Mapping[str, TwinObject | None]], None]
 
 
-def _with_prefixes(sparql: str) -> str:
+def with_prefixes(sparql: str) -> str:
+    """The query with the household prefixes declared, unless it declares `:` itself."""
     return PREFIXES + sparql if "PREFIX :" not in sparql else sparql
 
 
@@ -77,8 +78,7 @@ class World:
                     for c, ancestors in sorted(onto.ancestors.items()) for a in sorted(ancestors)]
         with self.store.write_lock:
             self.store.update(f"DROP SILENT GRAPH <{codec.ONTOLOGY_GRAPH}> ; DROP SILENT GRAPH <{codec.INFERRED_GRAPH}>")
-            self.store.load(ox.serialize(onto.triples, format=ox.RdfFormat.N_TRIPLES),
-                            ox.RdfFormat.N_TRIPLES, codec.ONTOLOGY_GRAPH)
+            self.store.load(to_ntriples(onto.triples), ox.RdfFormat.N_TRIPLES, codec.ONTOLOGY_GRAPH)
             self.store.load("\n".join(inferred).encode(), ox.RdfFormat.N_TRIPLES, codec.INFERRED_GRAPH)
             for home in self.homes():
                 state = self._read_home(home)
@@ -351,7 +351,7 @@ class World:
         if home is not None:
             self._home(home)
             default_graph = [home_iri(home), codec.ONTOLOGY_GRAPH, codec.INFERRED_GRAPH]
-        return self.store.query(_with_prefixes(sparql), default_graph=default_graph, named_graphs=named_graphs,
+        return self.store.query(with_prefixes(sparql), default_graph=default_graph, named_graphs=named_graphs,
                                 union_default_graph=default_graph is None)
 
     def sparql_update(self, sparql: str, *, home: str) -> list[str]:
@@ -362,7 +362,7 @@ class World:
         """
         with self._lock, self.store.write_lock:
             st = self._home(home)
-            changed, extras = confined_changes(st, self.ontology, self.store, _with_prefixes(sparql))
+            changed, extras = confined_changes(st, self.ontology, self.store, with_prefixes(sparql))
             if changed:
                 self._apply(st, changed, extras)
             return sorted(changed)

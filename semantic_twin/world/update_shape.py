@@ -9,9 +9,10 @@ back are slices of the input, so the real SPARQL parser still judges every part.
 from __future__ import annotations
 
 import re
+from collections.abc import Callable
 from dataclasses import dataclass
 
-from ..sparql_text import tokens
+from ..sparql_text import Token, tokens
 
 
 @dataclass(frozen=True)
@@ -85,7 +86,8 @@ def update_shape(text: str) -> UpdateShape | None:
     return UpdateShape(tuple(ops)) if ops else None
 
 
-def _operation(toks, i, word, group) -> tuple[Operation | None, int]:  # type: ignore[no-untyped-def]
+def _operation(toks: list[Token], i: int, word: Callable[[int], str],
+               group: Callable[[int], tuple[str, str, int] | None]) -> tuple[Operation | None, int]:
     """The operation starting at token i and the index after it (None: not a recognised shape)."""
     first, second = word(i), word(i + 1)
     if first in ("INSERT", "DELETE") and second == "DATA":
