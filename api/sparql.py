@@ -65,7 +65,12 @@ def confine(who: Principal, text: str, ds: QueryDataset) -> QueryDataset:
     return QueryDataset(None, default, named)
 
 
-def _job(world: World, text: str, ds: QueryDataset, accept: str | None) -> QueryJob:
+def base_iri(request: Request, home: str | None) -> str:
+    """The base IRI of an operation: the home's IRI (as a namespace, so <cup> is its cup) or the endpoint URL."""
+    return codec.home_iri(home) + "/" if home is not None else str(request.url.replace(query="", fragment=""))
+
+
+def _job(world: World, text: str, ds: QueryDataset, accept: str | None, base: str) -> QueryJob:
     default, named = ds.default_graph, ds.named_graphs
     if ds.home is not None:
         world.home_label(ds.home)  # UnknownHomeError for a home that does not exist
@@ -74,7 +79,7 @@ def _job(world: World, text: str, ds: QueryDataset, accept: str | None) -> Query
         default = []  # SPARQL 1.1 Protocol §2.1.4: named-graph-uri alone → empty default graph
     elif default is not None and named is None:
         named = []  # and default-graph-uri alone → no named graphs
-    return QueryJob(with_prefixes(text), default, named, accept)
+    return QueryJob(f"BASE <{base}>\n" + with_prefixes(text), default, named, accept)
 
 
 def install_sparql(app: FastAPI, world: World, runner: QueryRunner, auth: Auth, *, default_home: str,
@@ -87,8 +92,10 @@ def install_sparql(app: FastAPI, world: World, runner: QueryRunner, auth: Auth, 
             who = auth.reader(request)
             op = await _operation(request, "query")
             sparql_guard.check(op.text, limits)
-            ds = confine(who, op.text, query_dataset(op))
-            body, media = await runner.run(_job(world, op.text, ds, request.headers.get("accept")))
+            protocol_ds = query_dataset(op)
+            ds = confine(who, op.text, protocol_ds)
+            base = base_iri(request, protocol_ds.home)
+            body, media = await runner.run(_job(world, op.text, ds, request.headers.get("accept"), base))
         except ProtocolError as exc:
             return error_response(exc.status, exc.error, exc.detail)
         except NotAcceptable as exc:
@@ -123,7 +130,7 @@ def install_sparql(app: FastAPI, world: World, runner: QueryRunner, auth: Auth, 
                          home: Optional[str] = Query(None, description="default graph = this home + the ontology")
                          ) -> Response:
         """SPARQL 1.1 query by GET. SELECT/ASK: JSON (default), XML, CSV, TSV; CONSTRUCT/DESCRIBE: Turtle
-        (default), N-Triples, JSON-LD, chosen by `Accept` (q-values honoured). Without `default-graph-uri` or
+        (default), N-Triples, JSON-LD, RDF/XML, chosen by `Accept` (q-values honoured). Without `default-graph-uri` or
         `home` the default graph is the union of all graphs (a scoped token's: its homes and the ontology)."""
         return await run_query(request)
 
@@ -156,7 +163,8 @@ def install_sparql(app: FastAPI, world: World, runner: QueryRunner, auth: Auth, 
             auth.require(request, "write", target)
             sparql_guard.check(op.text, limits)
             async with update_lock:
-                changed = await asyncio.get_running_loop().run_in_executor(None, _update, world, op.text, target)
+                text = f"BASE <{base_iri(request, op.values('home')[0] if op.values('home') else None)}>\n" + op.text
+                changed = await asyncio.get_running_loop().run_in_executor(None, _update, world, text, target)
         except ProtocolError as exc:
             return error_response(exc.status, exc.error, exc.detail)
         except (TwinError, ApiError) as exc:

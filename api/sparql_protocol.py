@@ -22,6 +22,7 @@ GRAPH_TYPES: list[tuple[str, ox.RdfFormat]] = [
     ("text/turtle", ox.RdfFormat.TURTLE),
     ("application/n-triples", ox.RdfFormat.N_TRIPLES),
     ("application/ld+json", ox.RdfFormat.JSON_LD),
+    ("application/rdf+xml", ox.RdfFormat.RDF_XML),
     ("text/plain", ox.RdfFormat.N_TRIPLES),
     ("application/json", ox.RdfFormat.JSON_LD),
 ]
@@ -114,10 +115,10 @@ def parse_operation(method: str, content_type: str, query_params: list[tuple[str
         raise _bad("the request body is not UTF-8") from None
     if ctype == FORM:
         form = parse_qsl(text, keep_blank_values=True)
-        ops = [v for k, v in form if k == kind]
+        ops = [v for k, v in params + form if k == kind]  # one in the URL and one in the body are two
         if len(ops) != 1 or not ops[0]:
             raise _bad(f"send exactly one '{kind}' parameter")
-        return Operation(ops[0], params + [(k, v) for k, v in form if k != kind])
+        return Operation(ops[0], [(k, v) for k, v in params + form if k != kind])
     if ctype == f"application/sparql-{kind}":
         if any(k == kind for k, _ in params):
             raise _bad(f"'{kind}' given both in the URL and as the body")
