@@ -307,7 +307,13 @@ def decode_results(content: bytes, content_type: str) -> QueryResult | None:
 
 
 def open_store(data_dir: Path | None = None, url: str | None = None) -> Store:
-    """The embedded store in `data_dir` (memory if None), or the remote store at `url`."""
+    """The embedded store in `data_dir` (memory if None), or the remote store at `url` (several, comma-separated:
+    a fleet, see `fleet`)."""
     if url is not None:
-        return RemoteStore(url)
+        urls = [u.strip() for u in url.split(",") if u.strip()]
+        if len(urls) > 1:
+            from .fleet import FleetStore  # the fleet is made of this module's stores
+
+            return FleetStore([RemoteStore(u) for u in urls], urls)
+        return RemoteStore(urls[0] if urls else url)
     return EmbeddedStore(data_dir)

@@ -114,7 +114,8 @@ def build_parser() -> argparse.ArgumentParser:
     demo.set_defaults(func=_demo)
     serve = sub.add_parser("serve", help="serve the REST API and the SPARQL endpoint")
     serve.add_argument("--data", type=Path, default=Path("data"), help="embedded store directory (default ./data)")
-    serve.add_argument("--store", default=None, help="URL of a remote SPARQL 1.1 store instead of the embedded one")
+    serve.add_argument("--store", default=None, help="URL of a remote SPARQL 1.1 store instead of the embedded one; several, comma-separated, "
+                       "make a fleet (each home on one of them; see docs/ARCHITECTURE.md, Scale-out)")
     serve.add_argument("--host", default="127.0.0.1")
     serve.add_argument("--port", type=port, default=8000)
     serve.add_argument("--token", default=None, help="bearer token for writes (default: $SEMANTIC_TWIN_TOKEN)")
