@@ -237,22 +237,26 @@ class RemoteStore:
               named_graphs: list[str] | None = None, union_default_graph: bool = False) -> QueryResult:
         params: list[tuple[str, str]] = [("default-graph-uri", g) for g in default_graph or []]
         params += [("named-graph-uri", g) for g in named_graphs or []]
-        if default_graph_is_union(sparql, union_default_graph, default_graph, named_graphs):
-            params.append(("union-default-graph", ""))  # Oxigraph's extension of the protocol
-        resp = self._post(
-            self.query_url, params=params, content=sparql.encode(),
-            headers={"Content-Type": "application/sparql-query",
-                     "Accept": RESULT_TYPES},
-        )
+        resp = self._send_query(sparql, params, default_graph_is_union(sparql, union_default_graph, default_graph,
+                                                                       named_graphs))
         ctype = resp.headers.get("content-type", "")
         try:
-            result = decode_results(resp.content, ctype)
+            result = self._decode(resp.content, ctype, sparql)
         except SyntaxError as exc:
             # Oxigraph answers a timed-out query with HTTP 200 and a truncated body.
             raise QueryTimeoutError(f"truncated answer from the SPARQL server: {exc}") from exc
         if result is None:
             raise StoreError(f"unexpected answer type {ctype!r} from {self.query_url}")
         return result
+
+    def _send_query(self, sparql: str, params: list[tuple[str, str]], union: bool) -> httpx.Response:
+        if union:
+            params = [*params, ("union-default-graph", "")]  # Oxigraph's extension of the protocol
+        return self._post(self.query_url, params=params, content=sparql.encode(),
+                          headers={"Content-Type": "application/sparql-query", "Accept": RESULT_TYPES})
+
+    def _decode(self, content: bytes, content_type: str, sparql: str) -> QueryResult | None:
+        return decode_results(content, content_type)
 
     def values(self, subject: str, predicate: str, graph: str) -> list[str]:
         rows = self.query(f"SELECT ?v WHERE {{ GRAPH <{graph}> {{ <{subject}> <{predicate}> ?v }} }}")
@@ -310,10 +314,19 @@ def open_store(data_dir: Path | None = None, url: str | None = None) -> Store:
     """The embedded store in `data_dir` (memory if None), or the remote store at `url` (several, comma-separated:
     a fleet, see `fleet`)."""
     if url is not None:
-        urls = [u.strip() for u in url.split(",") if u.strip()]
+        urls = [u.strip() for u in url.split(",") if u.strip()] or [url]
         if len(urls) > 1:
             from .fleet import FleetStore  # the fleet is made of this module's stores
 
-            return FleetStore([RemoteStore(u) for u in urls], urls)
-        return RemoteStore(urls[0] if urls else url)
+            return FleetStore([remote_store(u) for u in urls], urls)
+        return remote_store(urls[0])
     return EmbeddedStore(data_dir)
+
+
+def remote_store(url: str) -> Store:
+    """The store at one server URL: `virtuoso+http://…` takes the Virtuoso adapter, any other the plain protocol."""
+    if url.startswith("virtuoso+"):
+        from .virtuoso import VirtuosoStore  # an adapter of RemoteStore
+
+        return VirtuosoStore(url[len("virtuoso+"):])
+    return RemoteStore(url)

@@ -6,10 +6,11 @@ import subprocess
 from collections.abc import Iterator
 
 import pytest
-from servers import free_port, oxigraph_binary, wait_http
+from servers import free_port, oxigraph_binary, start_virtuoso, wait_http
 
 from semantic_twin.ontology import Ontology
-from semantic_twin.store import EmbeddedStore, RemoteStore
+from semantic_twin.store import EmbeddedStore, RemoteStore, Store
+from semantic_twin.virtuoso import VirtuosoStore
 from semantic_twin.world import World
 
 
@@ -35,15 +36,35 @@ def oxigraph_server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
     proc.wait(timeout=10)
 
 
-@pytest.fixture(params=["embedded", "remote"])
+@pytest.fixture(scope="session")
+def virtuoso_server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
+    """A real Virtuoso 7 on 127.0.0.1; yields its HTTP base URL."""
+    proc, url = start_virtuoso(tmp_path_factory.mktemp("virtuoso"))
+    yield url
+    proc.terminate()
+    proc.wait(timeout=30)
+
+
+def clear_twin_graphs(store: Store) -> None:
+    """Drop every graph of the twin's namespaces (not DROP ALL: Virtuoso keeps its own graphs in the store)."""
+    rows = store.query("SELECT DISTINCT ?g WHERE { GRAPH ?g { ?s ?p ?o } "
+                       "FILTER(STRSTARTS(STR(?g), 'https://w3id.org/semantic-twin/')) }")
+    for r in rows:  # type: ignore[union-attr]
+        store.update(f"DROP SILENT GRAPH <{r['g'].value}>")
+
+
+@pytest.fixture(params=["embedded", "remote", "virtuoso"])
 def world(request: pytest.FixtureRequest, ontology: Ontology) -> Iterator[World]:
-    """An empty World on each backend: in-memory pyoxigraph, and a real oxigraph server (cleared first)."""
+    """An empty World on each backend: in-memory pyoxigraph, a real oxigraph server and a real Virtuoso (cleared)."""
     if request.param == "embedded":
         store = EmbeddedStore(None)
-    else:
+    elif request.param == "remote":
         url = request.getfixturevalue("oxigraph_server")
         store = RemoteStore(url)
         store.update("DROP ALL")
+    else:
+        store = VirtuosoStore(request.getfixturevalue("virtuoso_server"))
+        clear_twin_graphs(store)
     w = World(store, ontology)
     yield w
     w.close()

@@ -7,7 +7,7 @@ import pytest
 from api_fixtures import *  # noqa: F401,F403
 from api_fixtures import Api
 
-from semantic_twin.sparql_text import has_dataset_clause
+from semantic_twin.sparql_text import has_dataset_clause, without_dataset_clause
 from semantic_twin.world import World
 
 HOME = "https://w3id.org/semantic-twin/home/paper_lab"
@@ -72,3 +72,9 @@ def test_protocol_from_and_graph_parameters(http: httpx.Client) -> None:
     assert n([("query", q), ("default-graph-uri", HOME), ("named-graph-uri", HOME)]) == home
     r = http.post("/sparql", data={"query": f"ASK FROM <{EMPTY}> {{ ?s ?p ?o }}"})
     assert r.json()["boolean"] is False
+
+
+def test_dataset_clause_removal() -> None:
+    q = "PREFIX x: <a:> SELECT * FROM <a:b> FROM NAMED x:c WHERE { ?s <a:from> ?o }"
+    assert without_dataset_clause(q) == "PREFIX x: <a:> SELECT *   WHERE { ?s <a:from> ?o }"
+    assert not has_dataset_clause(without_dataset_clause(q))
