@@ -20,6 +20,7 @@ from ..store import EmbeddedStore, QueryResult, Revision, Store, open_store
 from ..thermal import thermal_check
 from . import questions, snapshot
 from .confined_update import confined_changes
+from .query_image import QueryImage, answers_from_copy, inferred_ntriples
 from .derivation import derive_all, derive_changes, restore_index, retype_all
 from .image import HomeState, apply_to_image, fact_diff, home_ntriples
 from .scene import bundled_scene, read_scene
@@ -44,6 +45,9 @@ class World:
         self._homes: dict[str, HomeState] = {}
         self._lock = threading.RLock()
         self._listeners: list[Listener] = []
+        # In-memory copies for home-scoped queries (see query_image), kept only for the embedded store,
+        # which only this world writes; one home at a time, the one queried last.
+        self._query_image: QueryImage | None = None
         self._sync_ontology()
 
     def add_listener(self, listener: Listener) -> None:
@@ -74,8 +78,7 @@ class World:
         marker = f'<{codec.ONTOLOGY_GRAPH}> <{codec.TWIN}contentHash> "{onto.content_hash}"'
         if self.store.query(f"ASK {{ GRAPH <{codec.ONTOLOGY_GRAPH}> {{ {marker} }} }}"):
             return
-        inferred = [f"<{H}{c}> <{RDFS}subClassOf> <{H}{a}> ."
-                    for c, ancestors in sorted(onto.ancestors.items()) for a in sorted(ancestors)]
+        inferred = inferred_ntriples(onto)
         with self.store.write_lock:
             self.store.update(f"DROP SILENT GRAPH <{codec.ONTOLOGY_GRAPH}> ; DROP SILENT GRAPH <{codec.INFERRED_GRAPH}>")
             self.store.load(to_ntriples(onto.triples), ox.RdfFormat.N_TRIPLES, codec.ONTOLOGY_GRAPH)
@@ -132,6 +135,8 @@ class World:
             self._home(home)
             self.store.update(f"DROP GRAPH <{home_iri(home)}>")
             self._homes.pop(home, None)
+            if self._query_image is not None and self._query_image.home == home:
+                self._query_image = None
 
     def _write_new_home(self, home: str, label: str | None, rooms: dict[str, Room],
                         objects: dict[str, TwinObject], extras: dict[str, frozenset[Fact]],
@@ -202,6 +207,12 @@ class World:
             raise
         if not current:
             self._homes.pop(st.id, None)  # landed beside another writer's change: reload on the next read
+        copy = self._query_image
+        if copy is not None and copy.home == st.id:
+            if current and copy.revision == st.revision:
+                copy.apply(st.revision, revision.new, deletes, inserts)
+            else:
+                self._query_image = None
         apply_to_image(st, changes, new_extras, revision.new)
         st.seen_generation = self.store.generation
         for listener in list(self._listeners):
@@ -346,13 +357,25 @@ class World:
               named_graphs: list[str] | None = None) -> QueryResult:
         """Run a SPARQL SELECT/ASK/CONSTRUCT/DESCRIBE; by default over the union of all graphs.
 
-        With `home`, the default graph is that home plus the ontology (asserted and inferred).
+        With `home`, the default graph is that home plus the ontology (asserted and inferred); on the
+        embedded store such a query without GRAPH or FROM runs on an in-memory copy (see `query_image`).
         """
+        text = with_prefixes(sparql)
         if home is not None:
-            self._home(home)
+            st = self._home(home)
+            if self.store.generation is not None and default_graph is None and named_graphs is None \
+                    and answers_from_copy(text):
+                return self._copy_of(st).query(text)
             default_graph = [home_iri(home), codec.ONTOLOGY_GRAPH, codec.INFERRED_GRAPH]
-        return self.store.query(with_prefixes(sparql), default_graph=default_graph, named_graphs=named_graphs,
+        return self.store.query(text, default_graph=default_graph, named_graphs=named_graphs,
                                 union_default_graph=default_graph is None)
+
+    def _copy_of(self, st: HomeState) -> QueryImage:
+        with self._lock:
+            copy = self._query_image
+            if copy is None or copy.home != st.id or copy.revision != st.revision:
+                copy = self._query_image = QueryImage(st, self.ontology)
+            return copy
 
     def sparql_update(self, sparql: str, *, home: str) -> list[str]:
         """Apply a SPARQL update confined to one home graph, re-deriving what it changed; return changed ids.
