@@ -339,8 +339,7 @@ def run_size(size: int, args: argparse.Namespace, onto: Ontology, tmp: Path) -> 
 
     moves = args.moves
     results.append(bench_move(kb, size, moves, args.budget, x0))
-    if size <= args.sparql_update_max:  # world.sparql_update copies the whole home per call
-        results.append(bench_move(sp, size, moves, args.budget, x0))
+    results.append(bench_move(sp, size, moves, args.budget, x0))
     results.append(bench_move(owl, size, moves, args.budget, x0))
     if rdf is not None:
         results.append(bench_move(rdf, size, moves, args.budget, x0))
@@ -402,6 +401,13 @@ def targets(results: list[Result]) -> list[str]:
         if r:
             out.append(f"- kb durable moves at {s} objects: {r.per_s:,.0f}/s (target ≥ 2,000) — "
                        f"{'met' if r.per_s >= 2000 else 'MISSED'}")
+    sp = {s: by[("kb-sparql", s, "move")].median_ms for s in sizes if ("kb-sparql", s, "move") in by}
+    if mid in sp:
+        out.append(f"- kb-sparql one-object update at {mid} objects: {sp[mid]:.2f} ms median (target ≤ 20 ms) — "
+                   f"{'met' if sp[mid] <= 20 else 'MISSED'}")
+    if 1000 in sp and 100000 in sp:
+        ratio = sp[100000] / sp[1000]
+        out.append(f"- kb-sparql update at 100k vs 1k: {ratio:.2f}× (target ≤ 2×) — {'met' if ratio <= 2 else 'MISSED'}")
     big = max(sizes)
     r = by[("kb", big, "load")]
     goal = "target ≤ 10 s at 100k" if big >= 100000 else "100k not run"
@@ -417,8 +423,6 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--moves", type=int, default=500, help="move-one-object updates per engine")
     ap.add_argument("--budget", type=float, default=5.0, help="stop repeating a query or move after this many s")
     ap.add_argument("--rdflib-max", type=int, default=10000, help="largest size run on rdflib (repeat 1)")
-    ap.add_argument("--sparql-update-max", type=int, default=10000,
-                    help="largest size at which kb-sparql moves (world.sparql_update, ~13 s a call at 10k) run")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--json", type=Path, help="write the rows as a JSON list here")
     args = ap.parse_args(argv)
