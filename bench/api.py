@@ -227,7 +227,8 @@ def main(argv: list[str] | None = None) -> int:
                     p.kill()
 
     by = {(r["home"], r["workload"]): r for r in results}
-    print(f"\n{args.clients} clients x {args.duration:g} s; {os.cpu_count()} CPUs\n")
+    print(f"\n{args.clients} clients x {args.duration:g} s; {os.cpu_count()} CPUs; "
+          "load average %.2f %.2f %.2f\n" % os.getloadavg())
     print("| home | workload | rows | req/s | p50 ms | p99 ms | errors |")
     print("|---|---|---|---|---|---|---|")
     for r in results:
@@ -238,7 +239,9 @@ def main(argv: list[str] | None = None) -> int:
         ours, theirs = by.get((home, "sparql-heated")), by.get((home, "oxigraph-heated"))
         if ours and theirs:
             ratios[home] = ours["throughput_rps"] / theirs["throughput_rps"]
-            print(f"\n/sparql vs oxigraph serve throughput on {home}: {ratios[home]:.2f}x (target >= 0.5)")
+            goal = 0.8 if home == "paper_lab" else 1.0  # issue 10's targets
+            print(f"\n/sparql vs oxigraph serve throughput on {home}: {ratios[home]:.2f}x (target >= {goal:g}) — "
+                  f"{'met' if ratios[home] >= goal else 'MISSED'}")
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps({"bench": "api", "clients": args.clients, "duration_s": args.duration,

@@ -150,8 +150,9 @@ def _subject_triples(store: Store, g: str, subjects: set[str]) -> Triples:
     out: Triples = {s: set() for s in subjects}
     if not subjects:
         return out
-    values = " ".join(f"<{s}>" for s in sorted(subjects))
-    found = store.query(f"CONSTRUCT {{ ?s ?p ?o }} WHERE {{ GRAPH <{g}> {{ VALUES ?s {{ {values} }} ?s ?p ?o }} }}")
+    # One branch per subject, each a constant-subject lookup (a VALUES join would scan the whole graph).
+    branches = " UNION ".join(f"{{ <{s}> ?p ?o BIND(<{s}> AS ?s) }}" for s in sorted(subjects))
+    found = store.query(f"CONSTRUCT {{ ?s ?p ?o }} WHERE {{ GRAPH <{g}> {{ {branches} }} }}")
     scratch = ox.Store()
     scratch.extend(ox.Quad(t.subject, t.predicate, t.object) for t in found)
     for q in scratch:
