@@ -101,6 +101,12 @@ def _graphs(iris: list[str] | None) -> Any:
     return None if iris is None else [ox.NamedNode(i) for i in iris]
 
 
+# The bulk loader writes and ingests files of its own: a fixed cost (0.72 s against 0.42 s for a
+# transactional load of 25k triples on disk, measured on a loaded 2-core VM) that only pays off on
+# large loads (250k triples: 13.9 s against 34.9 s).
+BULK_MIN_BYTES = 8 << 20
+
+
 class EmbeddedStore:
     """pyoxigraph's RocksDB store on disk (`path`), or in memory when `path` is None."""
 
@@ -146,10 +152,11 @@ class EmbeddedStore:
             raise StoreError(f"update failed: {exc}") from exc
 
     def load(self, data: bytes, fmt: ox.RdfFormat, graph: str, *, atomic: bool = True) -> None:
-        """Add RDF to a graph; `atomic=False` takes pyoxigraph's bulk loader (2x faster, not transactional)."""
+        """Add RDF to a graph; `atomic=False` takes pyoxigraph's bulk loader (2x faster on large data, not
+        transactional) for data of `BULK_MIN_BYTES` or more."""
         self.generation += 1
         try:
-            if atomic:
+            if atomic or len(data) < BULK_MIN_BYTES:
                 self._store.load(data, format=fmt, to_graph=ox.NamedNode(graph))
             else:
                 self._store.bulk_load(data, format=fmt, to_graph=ox.NamedNode(graph))

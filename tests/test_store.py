@@ -6,18 +6,22 @@ import pyoxigraph as ox
 import pytest
 
 from semantic_twin.errors import InvalidQueryError
-from semantic_twin.store import EmbeddedStore, decode_results
+from semantic_twin.store import BULK_MIN_BYTES, EmbeddedStore, decode_results
 
 G = "https://w3id.org/semantic-twin/home/bulk"
 
 
 def test_bulk_load_keeps_every_triple() -> None:
-    lines = [f'<urn:s{n}> <urn:p> "{n} \\u00e9 with spaces"@en .\n' for n in range(20000)]
+    n_lines = BULK_MIN_BYTES // 400  # long lines, enough bytes to take the bulk loader
+    pad = "x" * 360
+    lines = [f'<urn:s{n}> <urn:p> "{n} \\u00e9 with spaces {pad}"@en .\n' for n in range(n_lines)]
+    data = "".join(lines).encode()
+    assert len(data) >= BULK_MIN_BYTES
     store = EmbeddedStore(None)
-    store.load("".join(lines).encode(), ox.RdfFormat.N_TRIPLES, G, atomic=False)
+    store.load(data, ox.RdfFormat.N_TRIPLES, G, atomic=False)
     rows = list(store.query(f"SELECT (COUNT(*) AS ?n) WHERE {{ GRAPH <{G}> {{ ?s ?p ?o }} }}"))
-    assert int(rows[0]["n"].value) == 20000
-    assert store.values("urn:s7", "urn:p", G) == ["7 é with spaces"]
+    assert int(rows[0]["n"].value) == n_lines
+    assert store.values("urn:s7", "urn:p", G) == [f"7 é with spaces {pad}"]
 
 
 def test_broken_bulk_load_is_a_typed_error() -> None:
