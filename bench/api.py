@@ -44,6 +44,9 @@ from semantic_twin.world import World  # noqa: E402
 H = "https://w3id.org/semantic-twin/household#"
 HEATED = f"PREFIX : <{H}> SELECT ?o ?h WHERE {{ ?o :canBeHeatedBy ?h }}"
 ACCEPT_JSON = {"Accept": "application/sparql-results+json"}
+# Our clients send the server's token: anonymous clients may have only 4 SPARQL requests in flight
+# (api/limits.py), and oxigraph serve has no such bound.
+TOKEN = {"Authorization": "Bearer bench"}
 
 
 def free_port() -> int:
@@ -205,10 +208,11 @@ def main(argv: list[str] | None = None) -> int:
                 plan = []
                 if "rest-heatable" in workloads:
                     plan.append(("rest-heatable", Load(api_port, "GET",
-                                 f"/homes/{home}/objects?affordance=Heatable", None, {}), rows_json_objects))
+                                 f"/homes/{home}/objects?affordance=Heatable", None, TOKEN), rows_json_objects))
                 if "sparql-heated" in workloads:
                     plan.append(("sparql-heated", Load(api_port, "GET", "/sparql?" + urlencode(
-                        {"query": HEATED, "default-graph-uri": home_iri(home)}), None, ACCEPT_JSON), rows_sparql))
+                        {"query": HEATED, "default-graph-uri": home_iri(home)}), None, {**ACCEPT_JSON, **TOKEN}),
+                        rows_sparql))
                 if ox_port is not None:
                     plan.append(("oxigraph-heated", Load(ox_port, "GET", "/query?" + urlencode(
                         {"query": HEATED, "default-graph-uri": home_iri(home)}), None, ACCEPT_JSON), rows_sparql))
