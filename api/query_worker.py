@@ -14,6 +14,8 @@ from typing import Any
 
 import pyoxigraph as ox
 
+from semantic_twin.store import default_graph_is_union
+
 from .sparql_protocol import GRAPH_TYPES, RESULT_TYPES, NotAcceptable, negotiate
 
 
@@ -53,7 +55,8 @@ def answer(store: ox.Store, job: dict[str, Any]) -> tuple[str, Any, Any]:
                              default_graph=None if graphs is None else [ox.NamedNode(g) for g in graphs],
                              named_graphs=None if job["named_graphs"] is None
                              else [ox.NamedNode(g) for g in job["named_graphs"]],
-                             use_default_graph_as_union=graphs is None)
+                             use_default_graph_as_union=default_graph_is_union(
+                                 job["sparql"], True, graphs, job["named_graphs"]))
         offers = RESULT_TYPES if isinstance(result, (ox.QuerySolutions, ox.QueryBoolean)) else GRAPH_TYPES
         media, fmt = negotiate(job["accept"], offers)
         result.serialize(sink, format=fmt)

@@ -20,6 +20,7 @@ from ..store import EmbeddedStore, QueryResult, Revision, Store, open_store
 from ..thermal import thermal_check
 from . import questions, snapshot
 from .confined_update import confined_changes
+from .query_image import QueryImage, answers_from_copy
 from .derivation import derive_all, derive_changes, restore_index
 from .image import HomeState, apply_to_image, fact_diff, home_ntriples
 from .ontology_graphs import sync_ontology
@@ -45,6 +46,9 @@ class World:
         self._homes: dict[str, HomeState] = {}
         self._lock = threading.RLock()
         self._listeners: list[Listener] = []
+        # In-memory copies for home-scoped queries (see query_image), kept only for the embedded store,
+        # which only this world writes; one home at a time, the one queried last.
+        self._query_image: QueryImage | None = None
         sync_ontology(self.store, self.ontology, self.homes, self._read_home)
 
     def add_listener(self, listener: Listener) -> None:
@@ -112,6 +116,8 @@ class World:
             self._home(home)
             self.store.update(f"DROP GRAPH <{home_iri(home)}>")
             self._homes.pop(home, None)
+            if self._query_image is not None and self._query_image.home == home:
+                self._query_image = None
 
     def _write_new_home(self, home: str, label: str | None, rooms: dict[str, Room],
                         objects: dict[str, TwinObject], extras: dict[str, frozenset[Fact]],
@@ -182,6 +188,12 @@ class World:
             raise
         if not current:
             self._homes.pop(st.id, None)  # landed beside another writer's change: reload on the next read
+        copy = self._query_image
+        if copy is not None and copy.home == st.id:
+            if current and copy.revision == st.revision:
+                copy.apply(st.revision, revision.new, deletes, inserts)
+            else:
+                self._query_image = None
         apply_to_image(st, changes, new_extras, revision.new)
         st.seen_generation = self.store.generation
         for listener in list(self._listeners):
@@ -326,23 +338,35 @@ class World:
               named_graphs: list[str] | None = None) -> QueryResult:
         """Run a SPARQL SELECT/ASK/CONSTRUCT/DESCRIBE; by default over the union of all graphs.
 
-        With `home`, the default graph is that home plus the ontology (asserted and inferred).
+        With `home`, the default graph is that home plus the ontology (asserted and inferred); on the
+        embedded store such a query without GRAPH or FROM runs on an in-memory copy (see `query_image`).
         """
+        text = with_prefixes(sparql)
         if home is not None:
-            self._home(home)
+            st = self._home(home)
+            if self.store.generation is not None and default_graph is None and named_graphs is None \
+                    and answers_from_copy(text):
+                return self._copy_of(st).query(text)
             default_graph = [home_iri(home), codec.ONTOLOGY_GRAPH, codec.INFERRED_GRAPH]
-        return self.store.query(with_prefixes(sparql), default_graph=default_graph, named_graphs=named_graphs,
+        return self.store.query(text, default_graph=default_graph, named_graphs=named_graphs,
                                 union_default_graph=default_graph is None)
+
+    def _copy_of(self, st: HomeState) -> QueryImage:
+        with self._lock:
+            copy = self._query_image
+            if copy is None or copy.home != st.id or copy.revision != st.revision:
+                copy = self._query_image = QueryImage(st, self.ontology)
+            return copy
 
     def sparql_update(self, sparql: str, *, home: str) -> list[str]:
         """Apply a SPARQL update confined to one home graph, re-deriving what it changed; return changed ids.
 
-        The update is tried on a scratch copy of the home first (see `confined_update`); what it changed
-        is then written back as one transaction with type closures, relations and thermal links re-derived.
+        Its concrete changes are found first (see `confined_update`) and validated; they are then written
+        back as one transaction with type closures, relations and thermal links re-derived.
         """
         with self._lock, self.store.write_lock:
             st = self._home(home)
-            changed, extras = confined_changes(st, self.ontology, with_prefixes(sparql))
+            changed, extras = confined_changes(st, self.ontology, self.store, with_prefixes(sparql))
             if changed:
                 self._apply(st, changed, extras)
             return sorted(changed)
