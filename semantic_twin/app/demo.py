@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 import rerun as rr
 
-from kinematics.grasp import READY_CONFIGURATION, BasePose, GraspPlan
+from kinematics.grasp import READY_CONFIGURATION, BasePose, GraspPlan, Hold
 from kinematics.hand import finger_joints
 from kinematics.robot import world_T_base
 from kinematics.trajectory import quintic_profile
@@ -112,7 +112,7 @@ class _Player:
         self.robot_id = me.id if me else None
         self.base = BasePose(me.pose.x, me.pose.y, me.pose.yaw) if me else BasePose(0.0, 0.0, 0.0)
         self.t = float(t0)
-        self.hold = None  # kinematics.grasp.Hold while the hand holds something
+        self.hold: Hold | None = None  # while the hand holds something
 
     # --- helpers ------------------------------------------------------------------------------
     def full(self, Q: np.ndarray) -> np.ndarray:
@@ -125,6 +125,7 @@ class _Player:
 
     def _send_held(self, times: np.ndarray, Q: np.ndarray, bases) -> None:
         """The held object's box centre and label along a motion (send_columns, one row per time)."""
+        assert self.hold is not None, "only called while the hand holds an object"
         o = self.twin.get(self.home, self.hold.obj.name)
         bases = bases if isinstance(bases, list) else [bases] * len(times)
         centres = np.array([(b * self.robot.fk(q, GRASP_FRAME) * self.hold.grasp_T_object).translation

@@ -14,7 +14,7 @@ import pyoxigraph as ox
 
 from .. import codec
 from ..codec import home_iri
-from ..ontology import H, RDFS, Ontology
+from ..ontology import Ontology
 from ..sparql_text import has_dataset_clause, tokens
 from ..store import QueryResult
 from .image import HomeState, home_ntriples
