@@ -51,6 +51,14 @@ class InvalidGeometryError(TwinError):
     """A pose or size that is NaN, infinite, negative or absurd for a household."""
 
 
+class InvalidRobotStateError(TwinError):
+    """A robot state message with an unknown joint, a NaN, or a value outside the URDF limits."""
+
+
+class InvalidTimeError(TwinError):
+    """A time that is neither RFC 3339 nor epoch seconds, or one outside the recorded history."""
+
+
 class InvalidQueryError(TwinError):
     """Malformed SPARQL, or a query/update kind that is not allowed where it was sent."""
 

@@ -1,0 +1,187 @@
+"""Change events of a home: the event value, its facts in the store's per-home events graph, and live fan-out.
+
+Every committed change appends one event in the same SPARQL update as the change itself (the world
+splices `event_quads` into its DELETE/INSERT). The graph `…/events/<home>` holds one resource per
+stored event (`<…/events/<home>/<seq>> twin:event "<json>"`), the home's last sequence number
+(`twin:lastSeq`) and each robot's latest state (`twin:robotState`), so the log, the counter and the
+change can never disagree after a crash.
+"""
+
+from __future__ import annotations
+
+import bisect
+import json
+import queue
+import threading
+from collections.abc import Callable, Iterator, Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import pyoxigraph as ox
+
+from .codec import TWIN
+from .objects import TwinObject
+from .robot_state import RobotState
+
+EVENTS_NS = "https://w3id.org/semantic-twin/events/"
+EVENT = TWIN + "event"
+LAST_SEQ = TWIN + "lastSeq"
+ROBOT_STATE = TWIN + "robotState"
+SOURCES = ("create", "rest", "sparql", "python", "task", "robot", "compaction")
+
+
+def events_graph(home: str) -> str:
+    """IRI of a home's events graph."""
+    return EVENTS_NS + home
+
+
+def event_iri(home: str, seq: int) -> str:
+    return f"{EVENTS_NS}{home}/{seq}"
+
+
+def robot_iri(home: str, robot: str) -> str:
+    return f"{EVENTS_NS}{home}/robot/{robot}"
+
+
+@dataclass(frozen=True)
+class Event:
+    """One committed change of a home: objects set (None: removed) and robot states, with its seq and time."""
+
+    seq: int
+    time: float
+    source: str
+    objects: Mapping[str, TwinObject | None] = field(default_factory=dict)
+    robots: Mapping[str, RobotState] = field(default_factory=dict)
+    stored: bool = True  # False: a telemetry event between history samples, published live only
+
+    def as_dict(self) -> dict[str, Any]:
+        """The JSON shape: {seq, time, source, objects: {id: object | null}, robots: {id: state}}."""
+        return {"seq": self.seq, "time": self.time, "source": self.source,
+                "objects": {k: (o.as_dict() if o is not None else None) for k, o in self.objects.items()},
+                "robots": {k: r.as_dict() for k, r in self.robots.items()}}
+
+    def to_json(self) -> str:
+        return json.dumps(self.as_dict(), separators=(",", ":"), allow_nan=False)
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> Event:
+        return cls(int(d["seq"]), float(d["time"]), str(d["source"]),
+                   {k: (TwinObject.from_dict(o) if o is not None else None) for k, o in d["objects"].items()},
+                   {k: RobotState.from_dict(r) for k, r in d["robots"].items()})
+
+
+def robot_literal(state: RobotState) -> str:
+    """A robot state as the N-Triples literal stored for it."""
+    return str(ox.Literal(json.dumps(state.as_dict(), separators=(",", ":"), allow_nan=False)))
+
+
+def event_quads(home: str, event: Event | None, last_seq: int, new_seq: int,
+                robots: Mapping[str, RobotState], robots_before: Mapping[str, RobotState]) -> tuple[str, str]:
+    """The DELETE and INSERT quad blocks storing `event` (None: only advance the counter) and robot states."""
+    g = events_graph(home)
+    deletes = [f"<{g}> <{LAST_SEQ}> {last_seq} ."] if last_seq > 0 else []
+    inserts = [f"<{g}> <{LAST_SEQ}> {new_seq} ."]
+    if event is not None:
+        inserts.append(f"<{event_iri(home, event.seq)}> <{EVENT}> {ox.Literal(event.to_json())} .")
+    for rid, state in robots.items():
+        s = f"<{robot_iri(home, rid)}>"
+        if rid in robots_before:
+            deletes.append(f"{s} <{ROBOT_STATE}> {robot_literal(robots_before[rid])} .")
+        inserts.append(f"{s} <{ROBOT_STATE}> {robot_literal(state)} .")
+    return (f"GRAPH <{g}> {{ {' '.join(deletes)} }}" if deletes else "", f"GRAPH <{g}> {{ {' '.join(inserts)} }}")
+
+
+def decode_stored(quads: Iterator[ox.Quad], home: str) -> tuple[list[Event], int, dict[str, RobotState]]:
+    """A home's events graph as (stored events in seq order, last seq, latest robot states)."""
+    events: list[Event] = []
+    last = 0
+    robots: dict[str, RobotState] = {}
+    for q in quads:
+        p = q.predicate.value
+        if p == EVENT:
+            events.append(Event.from_dict(json.loads(q.object.value)))
+        elif p == LAST_SEQ:
+            last = max(last, int(q.object.value))
+        elif p == ROBOT_STATE:
+            state = RobotState.from_dict(json.loads(q.object.value))
+            robots[state.robot] = state
+    events.sort(key=lambda e: e.seq)
+    return events, last, robots
+
+
+class Subscription:
+    """The events of one home after a seq, in order: the backlog first, then each new one as it is committed."""
+
+    def __init__(self, hub: EventHub, notify: Callable[[], None] | None = None) -> None:
+        self._hub = hub
+        self._queue: queue.SimpleQueue[Event] = queue.SimpleQueue()
+        self.notify = notify  # called from the writer's thread after each event is queued (e.g. wake an event loop)
+
+    def put(self, event: Event) -> None:
+        self._queue.put(event)
+        if self.notify is not None:
+            self.notify()
+
+    def get(self, timeout: float | None = None) -> Event | None:
+        """The next event, or None if none came within `timeout` seconds."""
+        try:
+            return self._queue.get(timeout=timeout) if timeout != 0 else self._queue.get_nowait()
+        except queue.Empty:
+            return None
+
+    def drain(self) -> list[Event]:
+        """Every event already queued, without waiting."""
+        out = []
+        while (e := self.get(0)) is not None:
+            out.append(e)
+        return out
+
+    def close(self) -> None:
+        self._hub.unsubscribe(self)
+
+    def __enter__(self) -> Subscription:
+        return self
+
+    def __exit__(self, *_: object) -> None:
+        self.close()
+
+
+class EventHub:
+    """A home's event log in this process: stored events (seq order) and the live subscribers."""
+
+    def __init__(self, events: list[Event], last_seq: int) -> None:
+        self.events = events
+        self._seqs = [e.seq for e in events]
+        self.last_seq = last_seq
+        self._subscribers: list[Subscription] = []
+        self._lock = threading.Lock()
+
+    def after(self, seq: int, limit: int | None = None) -> list[Event]:
+        """Stored events with seq > `seq`, oldest first."""
+        i = bisect.bisect_right(self._seqs, seq)
+        return self.events[i: None if limit is None else i + limit]
+
+    def publish(self, event: Event) -> None:
+        """Record a committed event (stored ones join the log) and hand it to every subscriber."""
+        with self._lock:
+            if event.stored:
+                self.events.append(event)
+                self._seqs.append(event.seq)
+            self.last_seq = max(self.last_seq, event.seq)
+            subscribers = list(self._subscribers)
+        for s in subscribers:
+            s.put(event)
+
+    def subscribe(self, after: int | None = None, notify: Callable[[], None] | None = None) -> Subscription:
+        """A subscription to new events; with `after`, the stored events after that seq come first."""
+        sub = Subscription(self, notify)
+        with self._lock:
+            for e in self.after(after) if after is not None else ():
+                sub._queue.put(e)
+            self._subscribers.append(sub)
+        return sub
+
+    def unsubscribe(self, sub: Subscription) -> None:
+        with self._lock:
+            if sub in self._subscribers:
+                self._subscribers.remove(sub)
