@@ -13,7 +13,9 @@ case the client's default home is used.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+import json
+import time
+from collections.abc import Iterator, Mapping
 from typing import Any
 from urllib.parse import quote
 
@@ -21,7 +23,9 @@ import httpx
 
 from . import errors as E
 from .codec import Room
+from .events import Event
 from .objects import Pose, Size, TwinObject
+from .robot_state import RobotState
 from .store import RESULT_TYPES, QueryResult, decode_results
 
 
@@ -269,3 +273,132 @@ class TwinClient:
         body = self._task_body(action, object, home, roles, allow_base_motion)
         body["commit"] = commit
         return self._request("POST", "/tasks/simulate", json=body).json()
+
+    # --- the live twin: robot state, events, history ---------------------------------------------------
+    def set_robot_state(self, home: str | None, robot: str, message: Mapping[str, Any]) -> RobotState:
+        """PUT …/robots/{robot}/state with `{"time", "joints", "base"}` (any subset); the state after it."""
+        path = f"/homes/{self._h(home)}/robots/{quote(robot, safe='')}/state"
+        return RobotState.from_dict(self._request("PUT", path, json=dict(message)).json())
+
+    def robot_state(self, home: str | None, robot: str, *, at: float | str | None = None) -> RobotState:
+        """The robot's state now, or `at` a past time (epoch s or RFC 3339)."""
+        return RobotState.from_dict(self._get(f"/homes/{self._h(home)}/robots/{quote(robot, safe='')}/state", at=at))
+
+    def state_stream(self, home: str | None, robot: str) -> StateStream:
+        """A WebSocket for telemetry: `send(message)` many times, `refusals()` for the ones the twin refused."""
+        url = self.url.replace("http", "ws", 1) + f"/homes/{self._h(home)}/robots/{quote(robot, safe='')}/state/ws"
+        return StateStream(url, self._http.headers.get("authorization"))
+
+    def events(self, home: str | None = None, *, after: int = 0, limit: int | None = None,
+               follow: bool = False) -> Any:
+        """Committed events after seq `after`: a list (one page of `limit`), or with `follow` an endless
+        iterator over the live stream that reconnects and resumes after the last event it yielded."""
+        if follow:
+            return self._follow(home, after)
+        d = self._get(f"/homes/{self._h(home)}/events", after=after, limit=limit or 100)
+        return [Event.from_dict(e) for e in d["events"]]
+
+    def _follow(self, home: str | None, after: int) -> Iterator[Event]:
+        last = after
+        while True:
+            try:
+                with self._http.stream("GET", f"/homes/{self._h(home)}/events", params={"after": last},
+                                       headers={"Accept": "text/event-stream", "Last-Event-ID": str(last)},
+                                       timeout=httpx.Timeout(10.0, read=60.0)) as resp:
+                    if resp.status_code >= 400:
+                        resp.read()
+                        raise self._error(resp)
+                    data: list[str] = []
+                    for line in resp.iter_lines():
+                        if line.startswith("data:"):
+                            data.append(line[5:].lstrip())
+                        elif line == "" and data:
+                            event = Event.from_dict(json.loads("\n".join(data)))
+                            data = []
+                            last = event.seq
+                            yield event
+            except (httpx.TransportError, httpx.RemoteProtocolError):
+                time.sleep(RECONNECT_S)  # the server went away: reconnect and resume after `last`
+
+    def history(self, home: str | None, oid: str, t0: float | str | None = None,
+                t1: float | str | None = None) -> list[tuple[float, int, TwinObject | None]]:
+        """(time, seq, object or None) of each recorded version of an object within [t0, t1]."""
+        d = self._get(f"/homes/{self._h(home)}/objects/{quote(oid, safe='')}/history", **{"from": t0, "to": t1})
+        return [(v["time"], v["seq"], self._obj(v["object"]) if v["object"] else None) for v in d["versions"]]
+
+    def at(self, home: str | None, t: float | str) -> ClientAt:
+        """A read-only view of the home as it was at time t (epoch s or RFC 3339)."""
+        return ClientAt(self, home, t)
+
+
+RECONNECT_S = 0.5
+
+
+class ClientAt:
+    """`TwinClient.at`: object reads with `at=` (the planning answers derive from the objects of that time)."""
+
+    def __init__(self, client: TwinClient, home: str | None, t: float | str) -> None:
+        self.client, self.home, self.t = client, home, t
+
+    def get(self, home: str | None, oid: str) -> TwinObject:
+        c = self.client
+        return c._obj(c._get(f"/homes/{c._h(home or self.home)}/objects/{quote(oid, safe='')}", at=self.t))
+
+    def objects(self, home: str | None = None, **filters: Any) -> list[TwinObject]:
+        c = self.client
+        params: dict[str, Any] = {"at": self.t}
+        names = {"cls": "class", "on_top_of": "onTopOf"}
+        for k, v in filters.items():
+            if k == "state":
+                params.update(v or {})
+            elif v is not None:
+                params[names.get(k, k)] = v
+        return [c._obj(d) for d in c._get(f"/homes/{c._h(home or self.home)}/objects", **params)["objects"]]
+
+    def heaters_for(self, home: str | None, oid: str) -> list[TwinObject]:
+        return [self.get(home, a) for a in self.get(home, oid).heated_by]
+
+    def contents(self, home: str | None, oid: str) -> list[TwinObject]:
+        self.get(home, oid)
+        return self.objects(home, inside=oid)
+
+    def robot_state(self, home: str | None, robot: str) -> RobotState:
+        return self.client.robot_state(home or self.home, robot, at=self.t)
+
+
+class StateStream:
+    """A telemetry WebSocket to one robot's state (see `TwinClient.state_stream`)."""
+
+    def __init__(self, url: str, authorization: str | None) -> None:
+        from websockets.sync.client import connect
+
+        headers = {"Authorization": authorization} if authorization else None
+        try:
+            self._ws = connect(url, additional_headers=headers, open_timeout=10)
+        except OSError as exc:
+            raise E.StoreError(f"{url}: {exc}") from exc
+
+    def send(self, message: Mapping[str, Any]) -> None:
+        """Send one state message `{"time", "joints", "base"}` (any subset)."""
+        self._ws.send(json.dumps(dict(message), allow_nan=True))
+
+    def refusals(self, timeout: float = 0.0) -> list[dict[str, str]]:
+        """The `{"error", "detail"}` answers received so far (waiting up to `timeout` for the first)."""
+        from websockets.exceptions import ConnectionClosed
+
+        out = []
+        try:
+            while True:
+                out.append(json.loads(self._ws.recv(timeout=timeout)))
+                timeout = 0.0
+        except (TimeoutError, ConnectionClosed):
+            return out
+
+    def close(self) -> None:
+        self._ws.close()
+
+    def __enter__(self) -> StateStream:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

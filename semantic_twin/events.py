@@ -10,6 +10,7 @@ change can never disagree after a crash.
 from __future__ import annotations
 
 import bisect
+import functools
 import json
 import queue
 import threading
@@ -60,8 +61,13 @@ class Event:
                 "objects": {k: (o.as_dict() if o is not None else None) for k, o in self.objects.items()},
                 "robots": {k: r.as_dict() for k, r in self.robots.items()}}
 
-    def to_json(self) -> str:
+    @functools.cached_property
+    def _json(self) -> str:
         return json.dumps(self.as_dict(), separators=(",", ":"), allow_nan=False)
+
+    def to_json(self) -> str:
+        """The JSON text (built once: every subscriber sends the same)."""
+        return self._json
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> Event:

@@ -1,0 +1,92 @@
+"""The change stream: `GET /homes/{home}/events?after=&limit=` as a JSON page, or as Server-Sent Events.
+
+With `Accept: text/event-stream` the same URL streams every event as it is committed (`id:` is the
+event's seq, so a reconnecting client resumes after `Last-Event-ID`). Object history:
+`GET /homes/{home}/objects/{oid}/history?from=&to=`.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+from collections.abc import AsyncIterator, Awaitable, Callable
+from typing import Any
+
+from fastapi import APIRouter, Depends, Path, Query, Request
+from fastapi.responses import Response, StreamingResponse
+from starlette.concurrency import run_in_threadpool
+
+from semantic_twin.errors import InvalidTimeError
+from semantic_twin.events import Event, Subscription
+from semantic_twin.times import parse_time
+from semantic_twin.world import World
+
+_ID = r"^[A-Za-z][A-Za-z0-9_\-]{0,127}$"
+KEEPALIVE_S = 15.0
+MAX_PAGE = 10_000
+
+
+def _json(data: Any) -> Response:
+    return Response(json.dumps(data, separators=(",", ":"), allow_nan=False), media_type="application/json")
+
+
+def sse_frame(event: Event) -> bytes:
+    """One event as a Server-Sent Events frame."""
+    return f"id: {event.seq}\nevent: change\ndata: {event.to_json()}\n\n".encode()
+
+
+def events_router(world: World, *, read: Callable[..., Awaitable[None]]) -> APIRouter:
+    """The event page / stream and the object history routes over `world`."""
+    router = APIRouter(tags=["events"])
+    home_p = Path(..., pattern=_ID, description="home id")
+
+    @router.get("/homes/{home}/events", dependencies=[Depends(read)],
+                responses={200: {"content": {"text/event-stream": {}}}})
+    async def events(request: Request, home: str = home_p,
+                     after: int = Query(0, ge=0, description="only events with a larger seq"),
+                     limit: int = Query(100, ge=1, le=MAX_PAGE, description="page size (JSON only)")) -> Response:
+        """Committed events of the home in seq order: a page (JSON) or a live stream (text/event-stream)."""
+        if "text/event-stream" not in request.headers.get("accept", ""):
+            page = await run_in_threadpool(world.events, home, after=after, limit=limit)
+            return _json({"home": home, "events": [e.as_dict() for e in page],
+                          "last_seq": page[-1].seq if page else after})
+        resume = request.headers.get("last-event-id", "").strip()
+        start = int(resume) if resume.isdigit() else after
+        loop = asyncio.get_running_loop()
+        wake = asyncio.Event()
+        sub = await run_in_threadpool(world.subscribe, home, after=start,
+                                      notify=lambda: loop.call_soon_threadsafe(wake.set))
+        return StreamingResponse(_stream(request, sub, wake), media_type="text/event-stream",
+                                 headers={"Cache-Control": "no-cache", "X-Accel-Buffering": "no"})
+
+    @router.get("/homes/{home}/objects/{oid}/history", dependencies=[Depends(read)])
+    def history(home: str = home_p, oid: str = Path(..., pattern=_ID),
+                t_from: str | None = Query(None, alias="from", description="RFC 3339 or epoch seconds"),
+                t_to: str | None = Query(None, alias="to", description="RFC 3339 or epoch seconds")) -> Response:
+        """Every recorded version of an object between two times (null: removed then)."""
+        t0 = parse_time(t_from, "from") if t_from is not None else None
+        t1 = parse_time(t_to, "to") if t_to is not None else None
+        if t0 is not None and t1 is not None and t1 < t0:
+            raise InvalidTimeError(f"to ({t_to}) is before from ({t_from})")
+        versions = world.history(home, oid, t0, t1)
+        return _json({"home": home, "object": oid, "versions": [
+            {"time": t, "seq": seq, "object": o.as_dict() if o is not None else None} for t, seq, o in versions]})
+
+    return router
+
+
+async def _stream(request: Request, sub: Subscription, wake: asyncio.Event) -> AsyncIterator[bytes]:
+    try:
+        yield b"retry: 1000\n\n"
+        while True:
+            wake.clear()
+            for event in sub.drain():
+                yield sse_frame(event)
+            if await request.is_disconnected():
+                return
+            try:
+                await asyncio.wait_for(wake.wait(), timeout=KEEPALIVE_S)
+            except asyncio.TimeoutError:
+                yield b": keep-alive\n\n"
+    finally:
+        sub.close()
