@@ -1,0 +1,179 @@
+"""The live side of a home: robots' states and FK-posed part boxes, and what one state message changes.
+
+A robot is an object of a `Robot` class; its state message moves its base (the object's pose), its
+part boxes (base, torso, arm links, hand, head: a spatial index of their own, so `near` sees the
+live arm) and what it holds. Closing the hand with the grasp point inside a pickable object takes
+hold of it; while held, the object's pose follows the grasp frame (the offset at the grasp is
+kept); opening the hand lets go where it is.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+
+import pinocchio as pin
+
+from kinematics.grasp import BasePose
+
+from .errors import UnknownObjectError
+from .events import EventHub
+from .history import History
+from .objects import Pose, Size, TwinObject
+from .ontology import Ontology
+from .relations import NEAR_M, Box, SpatialIndex
+from .robot_body import CLOSED_AT, RobotBody, grasp_point_in, hand_closure, object_frame, planar_pose
+from .robot_state import JointTable, RobotState, StateUpdate
+
+ROBOT_CLASS = "Robot"
+PART_SEP = "/"  # part keys are "<robot>/<part>": ids cannot contain "/", so a key never names an object
+
+
+@dataclass
+class RobotLive:
+    """One robot's live state and where its body is."""
+
+    state: RobotState
+    parts: dict[str, Box] = field(default_factory=dict)
+    grasp_T_held: pin.SE3 | None = None
+    last_sample: float = -math.inf  # time of the last state stored as a history sample
+
+
+@dataclass(frozen=True)
+class Step:
+    """What one state message does: the new state and body, the objects it sets, the ones whose relations may change."""
+
+    robot: str
+    state: RobotState
+    parts: dict[str, Box]
+    grasp_T_held: pin.SE3 | None
+    targets: dict[str, TwinObject]
+    touched: frozenset[str]
+
+
+class LiveHome:
+    """Per home: the robots' live states and part boxes, the event hub and the history (both loaded on first use)."""
+
+    def __init__(self, last_seq: int = 0, stored_robots: Mapping[str, RobotState] | None = None) -> None:
+        self.robots: dict[str, RobotLive] = {}
+        self.parts = SpatialIndex()
+        self.last_seq = last_seq
+        self.stored_robots: dict[str, RobotState] = dict(stored_robots or {})
+        self.hub: EventHub | None = None
+        self.history: History | None = None
+
+    def near_robots(self, box: Box, exclude: str | None = None) -> set[str]:
+        """Robots with some part within NEAR_M of `box`."""
+        out: set[str] = set()
+        for key in self.parts.around(box):
+            rid = key.split(PART_SEP, 1)[0]
+            if rid != exclude and rid not in out and self.parts.box(key).gap(box) <= NEAR_M:
+                out.add(rid)
+        return out
+
+    def near_parts(self, rid: str, index: SpatialIndex) -> dict[str, list[str]]:
+        """For each part of a robot, the objects within NEAR_M of it (the robot itself excluded)."""
+        live = self.robots.get(rid)
+        out: dict[str, list[str]] = {}
+        for part, box in (live.parts if live else {}).items():
+            out[part] = sorted(oid for oid in index.around(box) if oid != rid and index.box(oid).gap(box) <= NEAR_M)
+        return out
+
+    def install(self, step: Step) -> RobotLive | None:
+        """Make a step's body and state current; returns what it replaced (for `restore`)."""
+        before = self.robots.get(step.robot)
+        for part in (before.parts if before else {}):
+            self.parts.remove(f"{step.robot}{PART_SEP}{part}")
+        for part, box in step.parts.items():
+            self.parts.put(f"{step.robot}{PART_SEP}{part}", box)
+        self.robots[step.robot] = RobotLive(step.state, step.parts, step.grasp_T_held,
+                                            before.last_sample if before else -math.inf)
+        return before
+
+    def restore(self, rid: str, before: RobotLive | None) -> None:
+        """Undo `install` (the write it belonged to was refused)."""
+        for part in self.robots[rid].parts:
+            self.parts.remove(f"{rid}{PART_SEP}{part}")
+        if before is None:
+            self.robots.pop(rid)
+            return
+        for part, box in before.parts.items():
+            self.parts.put(f"{rid}{PART_SEP}{part}", box)
+        self.robots[rid] = before
+
+
+def check_robot(onto: Ontology, objects: Mapping[str, TwinObject], home: str, rid: str) -> TwinObject:
+    """The robot's object; UnknownObjectError if the home has no such robot."""
+    o = objects.get(rid)
+    if o is None or not onto.is_a(o.cls, ROBOT_CLASS):
+        robots = sorted(k for k, v in objects.items() if onto.is_a(v.cls, ROBOT_CLASS))
+        raise UnknownObjectError(f"unknown robot {rid!r} in home {home!r}; robots: {', '.join(robots) or 'none'}")
+    return o
+
+
+def initial_state(robot: TwinObject, table: JointTable, time: float = 0.0) -> RobotState:
+    """A robot's state before any message: joints at the model's defaults, base where its object stands."""
+    return RobotState(robot.id, time, table.defaults(), BasePose(robot.pose.x, robot.pose.y, robot.pose.yaw))
+
+
+def boxes(parts: Mapping[str, tuple[Pose, Size]]) -> dict[str, Box]:
+    return {name: Box(pose, size) for name, (pose, size) in parts.items()}
+
+
+def _with_state(onto: Ontology, o: TwinObject, **states: bool) -> TwinObject:
+    state = dict(o.state)
+    for name, value in states.items():
+        domain = onto.state_domains.get(name)
+        if domain is not None and onto.is_a(o.cls, domain):
+            state[name] = value
+    return o.with_(state=state)
+
+
+def step(onto: Ontology, objects: Mapping[str, TwinObject], index: SpatialIndex, live: LiveHome, body: RobotBody,
+         robot: TwinObject, current: RobotState, update: StateUpdate, now: float) -> Step:
+    """Apply one validated state message to a robot: new state, part boxes, grasp or release, objects to set."""
+    new = update.applied_to(current, now)
+    poses, world_T_grasp = body.pose(new.joints, new.base)
+    parts = boxes(poses)
+    rl = live.robots.get(robot.id)
+    grasp_T_held = rl.grasp_T_held if rl else None
+    targets: dict[str, TwinObject] = {}
+    base = new.base
+    if (base.x, base.y, base.yaw) != (robot.pose.x, robot.pose.y, robot.pose.yaw):
+        targets[robot.id] = robot.with_(pose=Pose(base.x, base.y, robot.pose.z, base.yaw))
+    closed_now = hand_closure(new.joints, body.robot) >= CLOSED_AT
+    held = new.held
+    if held is not None and (not closed_now or held not in objects):
+        if held in objects:
+            targets[held] = _with_state(onto, objects[held], isPickedUp=False)
+        held, grasp_T_held = None, None
+    elif held is None and closed_now and hand_closure(current.joints, body.robot) < CLOSED_AT:
+        held = _grasped(onto, objects, index, robot.id, world_T_grasp)
+        if held is not None:
+            grasp_T_held = world_T_grasp.actInv(object_frame(objects[held].pose))
+            targets[held] = _with_state(onto, objects[held], isPickedUp=True)
+    if held is not None and grasp_T_held is not None:
+        o = targets.get(held, objects[held])
+        targets[held] = o.with_(pose=planar_pose(world_T_grasp * grasp_T_held))
+    touched: set[str] = set()
+    for box in [*parts.values(), *(rl.parts.values() if rl else ())]:
+        touched |= index.around(box)
+    touched.add(robot.id)
+    state = RobotState(new.robot, new.time, new.joints, new.base, held)
+    return Step(robot.id, state, parts, grasp_T_held, targets, frozenset(touched))
+
+
+def _grasped(onto: Ontology, objects: Mapping[str, TwinObject], index: SpatialIndex, rid: str,
+             world_T_grasp: pin.SE3) -> str | None:
+    """The smallest pickable object whose box holds the grasp point, if any."""
+    g = world_T_grasp.translation
+    probe = Box(Pose(float(g[0]), float(g[1]), float(g[2])), Size(1e-3, 1e-3, 1e-3))
+    found = []
+    for oid in index.around(probe, margin=0.1):
+        o = objects.get(oid)
+        if o is None or oid == rid or not onto.is_a(o.cls, "Pickable"):
+            continue
+        if grasp_point_in(world_T_grasp, o.pose, o.size):
+            found.append((o.size.x * o.size.y * o.size.z, oid))
+    return min(found)[1] if found else None
