@@ -18,11 +18,13 @@ from typing import Any
 from fastapi import Depends, FastAPI, Path, Query, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse, Response
+from starlette.requests import HTTPConnection
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from semantic_twin.errors import TwinError
 from semantic_twin.objects import TwinObject
 from semantic_twin.ontology import STATE_NAMES
+from semantic_twin.times import parse_time
 from semantic_twin.world import World
 
 from . import models as M
@@ -106,7 +108,8 @@ class Auth:
     def __init__(self, token: str | None, auth_reads: bool) -> None:
         self.token, self.auth_reads = token, auth_reads
 
-    def _check(self, request: Request) -> None:
+    def check(self, request: HTTPConnection) -> None:
+        """Raise unless the connection carries the write token (also used for WebSocket handshakes)."""
         if self.token is None:
             raise _HTTPError(403, "Forbidden", "this server has no token configured, so it refuses writes; "
                                                "start it with --token or $SEMANTIC_TWIN_TOKEN")
@@ -119,11 +122,11 @@ class Auth:
 
     # async: a plain check needs no thread-pool hop (sync dependencies each take one)
     async def write(self, request: Request) -> None:
-        self._check(request)
+        self.check(request)
 
     async def read(self, request: Request) -> None:
         if self.auth_reads:
-            self._check(request)
+            self.check(request)
 
 
 class _HTTPError(Exception):
@@ -160,6 +163,9 @@ def _install_error_handlers(app: FastAPI) -> None:
 _STR_FILTERS = {"affordance": "class name, subclasses included (e.g. Heatable)",
                 "class": "class name, subclasses included", "room": "room id", "inside": "object id",
                 "onTopOf": "object id", "near": "object id"}
+AT_DOC: dict[str, Any] = {"name": "at", "in": "query", "required": False,
+                          "description": "RFC 3339 or epoch seconds: answer as the twin was then",
+                          "schema": {"type": "string", "maxLength": 64}}
 _BOOL_STATES = ("isOpen", "isToggledOn", "isFilled", "isSliced", "isDirty", "isCooked", "isPickedUp")
 _ENUM_STATES = ("temperature", "fillLiquid")
 FILTER_DOC: list[dict[str, Any]] = (
@@ -172,9 +178,10 @@ FILTER_DOC: list[dict[str, Any]] = (
        {"name": "limit", "in": "query", "required": False,
         "schema": {"type": "integer", "minimum": 0, "maximum": 1000000}},
        {"name": "offset", "in": "query", "required": False,
-        "schema": {"type": "integer", "minimum": 0, "maximum": 1000000, "default": 0}}]
+        "schema": {"type": "integer", "minimum": 0, "maximum": 1000000, "default": 0}},
+       AT_DOC]
 )
-_KNOWN = set(_STR_FILTERS) | set(STATE_NAMES) | {"limit", "offset"}
+_KNOWN = set(_STR_FILTERS) | set(STATE_NAMES) | {"limit", "offset", "at"}
 
 
 def _bad_filter(detail: str) -> _HTTPError:
@@ -195,6 +202,8 @@ def parse_filters(request: Request) -> dict[str, Any]:
             raise _bad_filter(f"filter {name!r} is longer than 128 characters")
         if name in _STR_FILTERS:
             out[name] = value
+        elif name == "at":
+            out["at"] = parse_time(value, "at")
         elif name in _BOOL_STATES:
             v = value.lower()
             if v not in ("true", "false", "1", "0"):
@@ -291,7 +300,8 @@ def create_app(world: World, *, token: str | None, auth_reads: bool = False, que
     def list_objects(request: Request, home: str = HomeP) -> Response:
         """Objects matching every filter, ordered by id; state filters are `name=value` (e.g. `isOpen=false`)."""
         f = parse_filters(request)
-        found = world.objects(home, affordance=f.get("affordance"), cls=f.get("class"), room=f.get("room"),
+        source = world.at(home, f["at"]) if "at" in f else world
+        found = source.objects(home, affordance=f.get("affordance"), cls=f.get("class"), room=f.get("room"),
                               state=f["state"], inside=f.get("inside"), on_top_of=f.get("onTopOf"),
                               near=f.get("near"))
         offset = f.get("offset", 0)
@@ -302,9 +312,10 @@ def create_app(world: World, *, token: str | None, auth_reads: bool = False, que
     route("GET", "/objects", list_objects, deps=read, response_model=M.ObjectsPage, tags=["objects"], responses=E4,
           openapi_extra={"parameters": FILTER_DOC})
 
-    def get_object(home: str = HomeP, oid: str = IdP) -> Response:
-        """One object (types include inferred ones; relations and thermal links are derived)."""
-        return json_response(world.get(home, oid).as_dict())
+    def get_object(home: str = HomeP, oid: str = IdP, at: str | None = Query(None, max_length=64, description=AT_DOC["description"])) -> Response:
+        """One object (types include inferred ones; relations and thermal links are derived), now or `at` a time."""
+        source = world.at(home, parse_time(at, "at")) if at is not None else world
+        return json_response(source.get(home, oid).as_dict())
 
     route("GET", "/objects/{oid}", get_object, deps=read, response_model=M.ObjectOut, tags=["objects"], responses=E4)
 
@@ -312,7 +323,7 @@ def create_app(world: World, *, token: str | None, auth_reads: bool = False, que
         """Add an object; derived fields in the body (types, relations, …) are ignored and recomputed."""
         o = world.add(home, id=body.id, cls=body.cls, pose=body.pose.model_dump(), size=body.size.model_dump(),
                       state=body.state, mass_kg=body.mass, material=body.material, room=body.room,
-                      label=body.label)
+                      label=body.label, source="rest")
         return json_response(o.as_dict(), 201)
 
     route("POST", "/objects", create_object, deps=write, response_model=M.ObjectOut, status_code=201,
@@ -328,7 +339,8 @@ def create_app(world: World, *, token: str | None, auth_reads: bool = False, que
                                                        "delete it and add a new one")
         o = world.update(home, oid, pose=body.pose.model_dump() if body.pose else None,
                          size=body.size.model_dump() if body.size else None, state=body.state,
-                         mass_kg=body.mass, material=body.material, label=body.label, room=body.room)
+                         mass_kg=body.mass, material=body.material, label=body.label, room=body.room,
+                         source="rest")
         return json_response(o.as_dict())
 
     route("PATCH", "/objects/{oid}", patch_object, deps=write, response_model=M.ObjectOut, tags=["objects"],
@@ -336,7 +348,7 @@ def create_app(world: World, *, token: str | None, auth_reads: bool = False, que
 
     def delete_object(home: str = HomeP, oid: str = IdP) -> Response:
         """Delete an object; relations that pointed at it are recomputed."""
-        world.remove(home, oid)
+        world.remove(home, oid, source="rest")
         return Response(status_code=204)
 
     route("DELETE", "/objects/{oid}", delete_object, deps=write, status_code=204, tags=["objects"], responses=E4)
@@ -408,6 +420,13 @@ def create_app(world: World, *, token: str | None, auth_reads: bool = False, que
     from .tasks import tasks_router
 
     app.include_router(tasks_router(world, read=auth.read, write=auth.write, default_home=default_home))
+
+    # --- the live twin: robot state, the change stream, history (api/robots.py, api/events.py) -------
+    from .events import events_router
+    from .robots import robots_router
+
+    app.include_router(robots_router(world, read=auth.read, write=auth.write, check_write=auth.check))
+    app.include_router(events_router(world, read=auth.read))
 
     app.add_middleware(BodyLimit, limit=MAX_BODY_BYTES)
     return app

@@ -68,7 +68,7 @@ def robots_router(world: World, *, read: Callable[..., Awaitable[None]], write: 
             await run_in_threadpool(world.robot_state, home, rid)
         except Exception as exc:  # noqa: BLE001 - the handshake is refused with the reason
             await websocket.accept()
-            err = error_body(type(exc).__name__, str(getattr(exc, "detail", exc)))
+            err = error_body(getattr(exc, "error", type(exc).__name__), str(getattr(exc, "detail", exc)))
             await websocket.send_text(json.dumps(err))
             await websocket.close(code=1008)
             return

@@ -373,8 +373,9 @@ class StateStream:
         from websockets.sync.client import connect
 
         headers = {"Authorization": authorization} if authorization else None
+        self._connection = connect(url, additional_headers=headers, open_timeout=10, proxy=None, compression=None)
         try:
-            self._ws = connect(url, additional_headers=headers, open_timeout=10)
+            self._ws = self._connection.__enter__()
         except OSError as exc:
             raise E.StoreError(f"{url}: {exc}") from exc
 
@@ -395,7 +396,7 @@ class StateStream:
             return out
 
     def close(self) -> None:
-        self._ws.close()
+        self._connection.__exit__(None, None, None)
 
     def __enter__(self) -> StateStream:
         return self

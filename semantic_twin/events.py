@@ -2,9 +2,9 @@
 
 Every committed change appends one event in the same SPARQL update as the change itself (the world
 splices `event_quads` into its DELETE/INSERT). The graph `…/events/<home>` holds one resource per
-stored event (`<…/events/<home>/<seq>> twin:event "<json>"`), the home's last sequence number
-(`twin:lastSeq`) and each robot's latest state (`twin:robotState`), so the log, the counter and the
-change can never disagree after a crash.
+stored event (`<…/events/<home>/<seq>> twin:event "<json>"`), the home's last sequence number and
+event time (`twin:lastSeq`, `twin:lastTime`) and each robot's latest state (`twin:robotState`), so the
+log, the counter and the change can never disagree after a crash.
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ import functools
 import json
 import queue
 import threading
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -27,6 +27,7 @@ from .robot_state import RobotState
 EVENTS_NS = "https://w3id.org/semantic-twin/events/"
 EVENT = TWIN + "event"
 LAST_SEQ = TWIN + "lastSeq"
+LAST_TIME = TWIN + "lastTime"
 ROBOT_STATE = TWIN + "robotState"
 SOURCES = ("create", "rest", "sparql", "python", "task", "robot", "compaction")
 
@@ -81,13 +82,14 @@ def robot_literal(state: RobotState) -> str:
     return str(ox.Literal(json.dumps(state.as_dict(), separators=(",", ":"), allow_nan=False)))
 
 
-def event_quads(home: str, event: Event | None, last_seq: int, new_seq: int,
+def event_quads(home: str, stored: list[Event], counter_before: tuple[int, float] | None, counter: tuple[int, float],
                 robots: Mapping[str, RobotState], robots_before: Mapping[str, RobotState]) -> tuple[str, str]:
-    """The DELETE and INSERT quad blocks storing `event` (None: only advance the counter) and robot states."""
+    """The DELETE and INSERT quad blocks that store events, advance the (seq, time) counter and set robot states."""
     g = events_graph(home)
-    deletes = [f"<{g}> <{LAST_SEQ}> {last_seq} ."] if last_seq > 0 else []
-    inserts = [f"<{g}> <{LAST_SEQ}> {new_seq} ."]
-    if event is not None:
+    deletes, inserts = [], [f"<{g}> <{LAST_SEQ}> {counter[0]} .", f"<{g}> <{LAST_TIME}> {_double(counter[1])} ."]
+    if counter_before is not None:
+        deletes += [f"<{g}> <{LAST_SEQ}> {counter_before[0]} .", f"<{g}> <{LAST_TIME}> {_double(counter_before[1])} ."]
+    for event in stored:
         inserts.append(f"<{event_iri(home, event.seq)}> <{EVENT}> {ox.Literal(event.to_json())} .")
     for rid, state in robots.items():
         s = f"<{robot_iri(home, rid)}>"
@@ -97,22 +99,32 @@ def event_quads(home: str, event: Event | None, last_seq: int, new_seq: int,
     return (f"GRAPH <{g}> {{ {' '.join(deletes)} }}" if deletes else "", f"GRAPH <{g}> {{ {' '.join(inserts)} }}")
 
 
-def decode_stored(quads: Iterator[ox.Quad], home: str) -> tuple[list[Event], int, dict[str, RobotState]]:
-    """A home's events graph as (stored events in seq order, last seq, latest robot states)."""
+def _double(v: float) -> str:
+    return f'"{float(v)!r}"^^<http://www.w3.org/2001/XMLSchema#double>'
+
+
+def read_counter(values: Callable[[str, str, str], list[str]], home: str) -> tuple[int, float] | None:
+    """A home's (last seq, last event time) from the store (`Store.values`), None before its first event."""
+    g = events_graph(home)
+    seqs, times = values(g, LAST_SEQ, g), values(g, LAST_TIME, g)
+    if not seqs:
+        return None
+    return max(int(v) for v in seqs), max((float(v) for v in times), default=0.0)
+
+
+def decode_stored(quads: Iterable[ox.Quad]) -> tuple[list[Event], dict[str, RobotState]]:
+    """A home's events graph as (stored events in seq order, latest robot states)."""
     events: list[Event] = []
-    last = 0
     robots: dict[str, RobotState] = {}
     for q in quads:
         p = q.predicate.value
         if p == EVENT:
             events.append(Event.from_dict(json.loads(q.object.value)))
-        elif p == LAST_SEQ:
-            last = max(last, int(q.object.value))
         elif p == ROBOT_STATE:
             state = RobotState.from_dict(json.loads(q.object.value))
             robots[state.robot] = state
     events.sort(key=lambda e: e.seq)
-    return events, last, robots
+    return events, robots
 
 
 class Subscription:
@@ -166,6 +178,12 @@ class EventHub:
         """Stored events with seq > `seq`, oldest first."""
         i = bisect.bisect_right(self._seqs, seq)
         return self.events[i: None if limit is None else i + limit]
+
+    def replace(self, events: list[Event]) -> None:
+        """The stored log after a compaction."""
+        with self._lock:
+            self.events = list(events)
+            self._seqs = [e.seq for e in self.events]
 
     def publish(self, event: Event) -> None:
         """Record a committed event (stored ones join the log) and hand it to every subscriber."""

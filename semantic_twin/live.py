@@ -55,13 +55,38 @@ class Step:
 class LiveHome:
     """Per home: the robots' live states and part boxes, the event hub and the history (both loaded on first use)."""
 
-    def __init__(self, last_seq: int = 0, stored_robots: Mapping[str, RobotState] | None = None) -> None:
+    def __init__(self, counter: tuple[int, float] | None = None,
+                 stored_robots: Mapping[str, RobotState] | None = None) -> None:
         self.robots: dict[str, RobotLive] = {}
         self.parts = SpatialIndex()
-        self.last_seq = last_seq
+        self.counter = counter  # (last seq, last event time) as stored; None before the first event
         self.stored_robots: dict[str, RobotState] = dict(stored_robots or {})
         self.hub: EventHub | None = None
         self.history: History | None = None
+
+    def state_of(self, rid: str) -> RobotState | None:
+        """The robot's live state (None before its first message)."""
+        live = self.robots.get(rid)
+        return live.state if live is not None else self.stored_robots.get(rid)
+
+    def flips(self, rid: str, candidates: frozenset[str], objects: Mapping[str, TwinObject],
+              index: SpatialIndex) -> set[str]:
+        """The candidates whose nearness to the robot's parts differs from what their relations say."""
+        out = set()
+        live = self.robots[rid]
+        robot = objects.get(rid)
+        base = Box(robot.pose, robot.size) if robot is not None else None
+        for oid in candidates:
+            o = objects.get(oid)
+            if o is None or oid == rid or oid == live.state.held:
+                continue
+            box = index.box(oid)
+            now = any(b.gap(box) <= NEAR_M for b in live.parts.values())
+            if now and rid not in o.relations.near:
+                out.add(oid)
+            elif not now and rid in o.relations.near and not (base is not None and base.gap(box) <= NEAR_M):
+                out.add(oid)
+        return out
 
     def near_robots(self, box: Box, exclude: str | None = None) -> set[str]:
         """Robots with some part within NEAR_M of `box`."""
@@ -128,6 +153,14 @@ def _with_state(onto: Ontology, o: TwinObject, **states: bool) -> TwinObject:
         if domain is not None and onto.is_a(o.cls, domain):
             state[name] = value
     return o.with_(state=state)
+
+
+def resume(body: RobotBody, robot: TwinObject, state: RobotState, objects: Mapping[str, TwinObject]) -> Step:
+    """A robot's body for a stored state (after a restart): part boxes, and the held object's offset as it lies."""
+    poses, world_T_grasp = body.pose(state.joints, state.base)
+    held = objects.get(state.held) if state.held is not None else None
+    offset = world_T_grasp.actInv(object_frame(held.pose)) if held is not None else None
+    return Step(robot.id, state, boxes(poses), offset, {}, frozenset())
 
 
 def step(onto: Ontology, objects: Mapping[str, TwinObject], index: SpatialIndex, live: LiveHome, body: RobotBody,

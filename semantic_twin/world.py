@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import logging
+import math
 import threading
+import time
 import uuid
 from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
@@ -18,7 +20,12 @@ from .errors import (DuplicateHomeError, DuplicateObjectError, InvalidQueryError
 from .objects import Pose, Relations, Size, TwinObject, check_id
 from .ontology import H, RDF_TYPE, RDFS, Ontology
 from .rdfsafe import parse_triples, rdf_format
+from .events import Event, event_quads, events_graph, read_counter
+from .robot_state import RobotState
+from .history import thinnable
 from .image import HomeState, Overlay, home_ntriples
+from .live import LiveHome
+from .live_world import DEFAULT_ROBOT_HISTORY_HZ, LiveTwin, RobotKit
 from .relations import NEAR_M, Box, is_inside, relations_of, rests_on
 from .store import EmbeddedStore, QueryResult, Store, open_store
 from .thermal import thermal_check
@@ -30,13 +37,20 @@ PREFIXES = f"PREFIX : <{H}>\nPREFIX rdfs: <{RDFS}>\n"
 Listener = Callable[[str, Mapping[str, TwinObject | None]], None]
 
 
-class World:
-    """A store of homes, each a named graph of objects whose types, relations and thermal links stay derived."""
+class World(LiveTwin):
+    """A store of homes, each a named graph of objects whose types, relations and thermal links stay derived.
 
-    def __init__(self, store: Store, ontology: Ontology) -> None:
+    Every committed change appends one event (`events`, `subscribe`) in the same transaction; robots
+    take state messages (`set_robot_state`); the past is read with `at` and `history`.
+    """
+
+    def __init__(self, store: Store, ontology: Ontology, *, robot_history_hz: float = DEFAULT_ROBOT_HISTORY_HZ) -> None:
         self.store = store
         self.ontology = ontology
+        self.robot_history_hz = robot_history_hz
         self._homes: dict[str, HomeState] = {}
+        self._live: dict[str, LiveHome] = {}
+        self._kit = RobotKit()
         self._lock = threading.RLock()
         self._listeners: list[Listener] = []
         self._sync_ontology()
@@ -50,11 +64,12 @@ class World:
 
     @classmethod
     def open(cls, data_dir: Path | None = None, *, store_url: str | None = None,
-             ontology: Ontology | None = None) -> World:
+             ontology: Ontology | None = None, robot_history_hz: float = DEFAULT_ROBOT_HISTORY_HZ) -> World:
         """The world in the embedded store at `data_dir` (memory if None) or the remote store at `store_url`."""
         cache = Path(data_dir) / "cache" if data_dir is not None else None
         onto = ontology or Ontology.bundled(cache_dir=cache)
-        return cls(open_store(Path(data_dir) / "store" if data_dir is not None else None, store_url), onto)
+        return cls(open_store(Path(data_dir) / "store" if data_dir is not None else None, store_url), onto,
+                   robot_history_hz=robot_history_hz)
 
     def close(self) -> None:
         """Write image snapshots of the cached homes (embedded store), then close the store."""
@@ -156,8 +171,9 @@ class World:
         """Delete a home and everything in it."""
         with self._lock, self.store.write_lock:
             self._home(home)
-            self.store.update(f"DROP GRAPH <{home_iri(home)}>")
+            self.store.update(f"DROP GRAPH <{home_iri(home)}> ; DROP SILENT GRAPH <{events_graph(home)}>")
             self._homes.pop(home, None)
+            self._live.pop(home, None)
 
     def _write_new_home(self, home: str, label: str | None, rooms: dict[str, Room],
                         objects: dict[str, TwinObject], extras: dict[str, frozenset[Fact]],
@@ -181,9 +197,14 @@ class World:
             # loader is safe here because the home only counts as present once its revision lands.
             self.store.update(f"DROP SILENT GRAPH <{g}>")
             self.store.load("\n".join(lines).encode(), ox.RdfFormat.N_TRIPLES, g, atomic=False)
-            # The revision triple is written last: a home without one is an interrupted load.
-            self.store.update(f'INSERT DATA {{ GRAPH <{g}> {{ <{g}> <{codec.REVISION}> "{state.revision}" }} }}')
+            # The revision triple is written last: a home without one is an interrupted load. The creation
+            # event (every object) goes in the same update, so a home never exists without its history.
+            created = Event(1, time.time(), "create", dict(state.objects))
+            _, ev_insert = event_quads(home, [created], None, (1, created.time), {}, {})
+            self.store.update(f"DROP SILENT GRAPH <{events_graph(home)}> ;\n"
+                              f'INSERT DATA {{ GRAPH <{g}> {{ <{g}> <{codec.REVISION}> "{state.revision}" }} {ev_insert} }}')
             self._homes[home] = state
+            self._live[home] = LiveHome((1, created.time))
 
     # --- the cache -----------------------------------------------------------------------------
     def _revision(self, home: str) -> str | None:
@@ -238,12 +259,23 @@ class World:
 
     def _derive(self, state: HomeState, o: TwinObject, thermal: bool = True,
                 agents: Mapping[str, set[str]] | None = None) -> TwinObject:
-        rel = relations_of(o.id, state.index.box(o.id), state.index, self._is_receptacle(state))
+        box = state.index.box(o.id)
+        rel = self._with_robots(state, o.id, box, relations_of(o.id, box, state.index, self._is_receptacle(state)))
         o = o.with_(relations=rel)
         if thermal:
             o = o.with_(heated_by=self._agents_for(state, o, "heat", agents),
                         cooled_by=self._agents_for(state, o, "cool", agents))
         return o
+
+    def _with_robots(self, state: HomeState, oid: str, box: Box, rel: Relations) -> Relations:
+        """Relations with `near` extended by the live robot parts (and, for a robot, what is near its parts)."""
+        live = self._live.get(state.id)
+        if live is None or not live.robots:
+            return rel
+        near = set(rel.near) | live.near_robots(box, exclude=oid)
+        if oid in live.robots:
+            near |= {n for ids in live.near_parts(oid, state.index).values() for n in ids if n in state.objects}
+        return rel if near == set(rel.near) else Relations(rel.on_top_of, rel.inside, tuple(sorted(near)))
 
     def _agents_for(self, state: HomeState, patient: TwinObject, mode: str,
                     agents: Mapping[str, set[str]] | None = None) -> tuple[str, ...]:
@@ -284,9 +316,26 @@ class World:
         self.store.load("\n".join(lines).encode(), ox.RdfFormat.N_TRIPLES, g)
 
     def _commit(self, state: HomeState, new: dict[str, TwinObject | None],
-                new_extras: Mapping[str, frozenset[Fact]] | None = None) -> None:
-        """Write the changed objects as one conditional transaction, then update the image."""
+                new_extras: Mapping[str, frozenset[Fact]] | None = None, *, source: str = "python",
+                robots: Mapping[str, RobotState] | None = None, sample: bool = True) -> None:
+        """Write the changed objects and their event as one conditional transaction, then update the image."""
         g = home_iri(state.id)
+        robots = dict(robots or {})
+        live = self._live_home(state)
+        if not isinstance(self.store, EmbeddedStore):
+            live.counter = read_counter(self.store.values, state.id)  # another process may have written
+        stored: list[Event] = []
+        if live.counter is None:  # a home from before events: its first write records it whole first
+            stored.append(Event(1, time.time(), "create", dict(state.objects)))
+        seq, last_time = live.counter or (stored[0].seq, stored[0].time)
+        t = max(last_time, *(r.time for r in robots.values())) if robots else max(last_time, time.time())
+        event = Event(seq + 1, t, source, dict(new), robots)
+        if source != "robot" or sample or not thinnable(event, {}):
+            stored.append(event)
+        else:
+            event = Event(event.seq, t, source, event.objects, robots, stored=False)
+        ev_delete, ev_insert = event_quads(state.id, stored, live.counter, (event.seq, t), robots,
+                                           {rid: live.stored_robots[rid] for rid in robots if rid in live.stored_robots})
         new_extras = new_extras or {}
         deletes: list[str] = []
         inserts: list[str] = []
@@ -304,8 +353,8 @@ class World:
         rev_new = f'<{g}> <{codec.REVISION}> "{revision}" .'
         # One DELETE/INSERT … WHERE: it applies only if nobody else wrote since our image was read.
         self.store.update(
-            f"DELETE {{ GRAPH <{g}> {{ {rev_old} {' '.join(deletes)} }} }}\n"
-            f"INSERT {{ GRAPH <{g}> {{ {rev_new} {' '.join(inserts)} }} }}\n"
+            f"DELETE {{ GRAPH <{g}> {{ {rev_old} {' '.join(deletes)} }} {ev_delete} }}\n"
+            f"INSERT {{ GRAPH <{g}> {{ {rev_new} {' '.join(inserts)} }} {ev_insert} }}\n"
             f"WHERE {{ GRAPH <{g}> {{ {rev_old} }} }}"
         )
         if not isinstance(self.store, EmbeddedStore):
@@ -328,6 +377,17 @@ class World:
                 state.objects[oid] = obj
                 if oid in new_extras:
                     state.extras[oid] = new_extras[oid]
+        live.counter = (event.seq, t)
+        live.stored_robots.update(robots)
+        for rid in robots:
+            if event.stored and rid in live.robots:
+                live.robots[rid].last_sample = robots[rid].time
+        if live.hub is not None:
+            for e in stored:
+                live.hub.publish(e)
+                live.history.add(e)  # type: ignore[union-attr]
+            if not event.stored:
+                live.hub.publish(event)
         for listener in list(self._listeners):
             try:
                 listener(state.id, new)
@@ -343,8 +403,8 @@ class World:
     # --- writes --------------------------------------------------------------------------------
     def add(self, home: str, *, id: str, cls: str, pose: Pose | Mapping[str, float], size: Size | Mapping[str, float],
             state: Mapping[str, Any] | None = None, mass_kg: float | None = None, material: str | None = None,
-            room: str | None = None, label: str | None = None) -> TwinObject:
-        """Add one object; its types, relations and thermal links are derived."""
+            room: str | None = None, label: str | None = None, source: str = "python") -> TwinObject:
+        """Add one object; its types, relations and thermal links are derived (`source` names the path in its event)."""
         with self._lock, self.store.write_lock:
             st = self._home(home)
             spec = dict(id=id, cls=cls, pose=pose, size=size, state=state, mass_kg=mass_kg, material=material,
@@ -352,12 +412,12 @@ class World:
             obj = spec_to_object(spec, self.ontology, st.rooms)
             if obj.id in st.objects or obj.id in st.rooms:
                 raise DuplicateObjectError(f"object {obj.id!r} already exists in home {home!r}")
-            return self._apply(st, {obj.id: obj})[obj.id]  # type: ignore[return-value]
+            return self._apply(st, {obj.id: obj}, source=source)[obj.id]  # type: ignore[return-value]
 
     def update(self, home: str, oid: str, *, pose: Pose | Mapping[str, float] | None = None,
                size: Size | Mapping[str, float] | None = None, state: Mapping[str, Any] | None = None,
                mass_kg: float | None = None, material: str | None = None, label: str | None = None,
-               room: str | None = None) -> TwinObject:
+               room: str | None = None, source: str = "python") -> TwinObject:
         """Change an object's pose, size, states (merged), mass, material, label or room."""
         with self._lock, self.store.write_lock:
             st = self._home(home)
@@ -374,21 +434,22 @@ class World:
                 label=label if label is not None else old.label,
             )
             obj = spec_to_object(spec, self.ontology, st.rooms)
-            return self._apply(st, {oid: obj})[oid]  # type: ignore[return-value]
+            return self._apply(st, {oid: obj}, source=source)[oid]  # type: ignore[return-value]
 
-    def move(self, home: str, oid: str, pose: Pose | Mapping[str, float]) -> TwinObject:
+    def move(self, home: str, oid: str, pose: Pose | Mapping[str, float], *, source: str = "python") -> TwinObject:
         """Set an object's pose; relations of what it touches are recomputed."""
-        return self.update(home, oid, pose=pose)
+        return self.update(home, oid, pose=pose, source=source)
 
-    def remove(self, home: str, oid: str) -> None:
+    def remove(self, home: str, oid: str, *, source: str = "python") -> None:
         """Delete an object; relations that pointed at it are recomputed."""
         with self._lock, self.store.write_lock:
             st = self._home(home)
             self._get(st, oid)
-            self._apply(st, {oid: None})
+            self._apply(st, {oid: None}, source=source)
 
     def _apply(self, st: HomeState, targets: dict[str, TwinObject | None],
-               new_extras: Mapping[str, frozenset[Fact]] | None = None) -> dict[str, TwinObject | None]:
+               new_extras: Mapping[str, frozenset[Fact]] | None = None, *, source: str = "python",
+               robots: Mapping[str, RobotState] | None = None, sample: bool = True) -> dict[str, TwinObject | None]:
         """Derive the consequences of changing some objects, commit them as one write, return the changes."""
         onto = self.ontology
         saved_boxes = {oid: (st.index.box(oid) if oid in st.objects else None) for oid in targets}
@@ -446,7 +507,7 @@ class World:
             raise
         st.objects = objects_before
         try:
-            self._commit(st, changes, new_extras)
+            self._commit(st, changes, new_extras, source=source, robots=robots, sample=sample)
         except BaseException:
             self._restore_index(st, saved_boxes)  # the store refused the write: nothing changed
             raise
@@ -470,8 +531,8 @@ class World:
                     related = is_inside(other, box) or rests_on(other, box)
                     if not related and box.gap(other) <= NEAR_M:
                         near.add(oid)
-            return Relations(rel.on_top_of, rel.inside, tuple(sorted(near)))
-        return relations_of(o.id, box, st.index, self._is_receptacle(st))
+            return self._with_robots(st, o.id, box, Relations(rel.on_top_of, rel.inside, tuple(sorted(near))))
+        return self._with_robots(st, o.id, box, relations_of(o.id, box, st.index, self._is_receptacle(st)))
 
     @staticmethod
     def _restore_index(st: HomeState, saved: dict[str, Box | None]) -> None:
@@ -481,7 +542,8 @@ class World:
             else:
                 st.index.put(oid, box)
 
-    def apply_changes(self, home: str, objects: Mapping[str, TwinObject | None]) -> dict[str, TwinObject | None]:
+    def apply_changes(self, home: str, objects: Mapping[str, TwinObject | None], *,
+                      source: str = "python") -> dict[str, TwinObject | None]:
         """Set whole objects (None removes one) in one write, re-deriving what depends on them."""
         with self._lock, self.store.write_lock:
             st = self._home(home)
@@ -494,7 +556,7 @@ class World:
                     spec = dict(id=oid, cls=o.cls, pose=o.pose, size=o.size, state=o.state, mass_kg=o.mass_kg,
                                 material=o.material, room=o.room, label=o.label)
                     targets[oid] = spec_to_object(spec, self.ontology, st.rooms)
-            return self._apply(st, targets) if targets else {}
+            return self._apply(st, targets, source=source) if targets else {}
 
     def fork(self, home: str) -> World:
         """An in-memory copy of one home (same ontology) to try changes on without touching this world."""
@@ -733,7 +795,7 @@ class World:
                     changed[oid] = o
                     extras[oid] = extra
             if changed:
-                self._apply(st, changed, extras)
+                self._apply(st, changed, extras, source="sparql")
             return sorted(changed)
 
 

@@ -7,7 +7,7 @@ import pytest
 
 from kinematics.grasp import BasePose
 from semantic_twin.errors import InvalidTimeError
-from semantic_twin.events import Event, EventHub, decode_stored, event_quads, events_graph
+from semantic_twin.events import Event, EventHub, decode_stored, event_quads, events_graph, read_counter
 from semantic_twin.history import History, compact
 from semantic_twin.objects import Pose, Size, TwinObject
 from semantic_twin.robot_state import RobotState
@@ -24,20 +24,23 @@ def robot(t: float, x: float, held: str | None = None) -> RobotState:
 
 def test_an_event_is_stored_in_the_same_update_as_the_change() -> None:
     store = ox.Store()
+    graph = ox.NamedNode(events_graph("h"))
     e1 = Event(1, 10.0, "rest", {"cup": cup(1.0)})
-    d, i = event_quads("h", e1, 0, 1, {"tiago": robot(10.0, 0.1)}, {})
+    d, i = event_quads("h", [e1], None, (1, 10.0), {"tiago": robot(10.0, 0.1)}, {})
     store.update(f"INSERT DATA {{ GRAPH <urn:home> {{ <urn:cup> <urn:x> 1 }} {i} }}")
     e2 = Event(2, 11.0, "robot", {"cup": None}, {"tiago": robot(11.0, 0.2, "cup")})
-    d, i = event_quads("h", e2, 1, 2, {"tiago": robot(11.0, 0.2, "cup")}, {"tiago": robot(10.0, 0.1)})
+    d, i = event_quads("h", [e2], (1, 10.0), (2, 11.0), {"tiago": robot(11.0, 0.2, "cup")}, {"tiago": robot(10.0, 0.1)})
     # A refused update (its WHERE fails) stores neither the change nor the event.
     store.update(f"DELETE {{ {d} }} INSERT {{ {i} }} WHERE {{ GRAPH <urn:home> {{ <urn:cup> <urn:x> 2 }} }}")
-    events, last, robots = decode_stored(store.quads_for_pattern(None, None, None, ox.NamedNode(events_graph("h"))), "h")
-    assert [e.seq for e in events] == [1] and last == 1 and robots["tiago"].time == 10.0
+    events, robots = decode_stored(store.quads_for_pattern(None, None, None, graph))
+    assert [e.seq for e in events] == [1] and robots["tiago"].time == 10.0
+    assert read_counter(lambda s, p, g: sorted(q.object.value for q in store.quads_for_pattern(
+        ox.NamedNode(s), ox.NamedNode(p), None, ox.NamedNode(g))), "h") == (1, 10.0)
     store.update(f"DELETE {{ {d} }} INSERT {{ {i} }} WHERE {{ GRAPH <urn:home> {{ <urn:cup> <urn:x> 1 }} }}")
-    events, last, robots = decode_stored(store.quads_for_pattern(None, None, None, ox.NamedNode(events_graph("h"))), "h")
+    events, robots = decode_stored(store.quads_for_pattern(None, None, None, graph))
     assert [e.as_dict() for e in events] == [e1.as_dict(), e2.as_dict()]
-    assert last == 2 and robots == {"tiago": robot(11.0, 0.2, "cup")}
-    assert len(list(store.quads_for_pattern(None, None, None, ox.NamedNode(events_graph("h"))))) == 4
+    assert robots == {"tiago": robot(11.0, 0.2, "cup")}
+    assert len(list(store.quads_for_pattern(None, None, None, graph))) == 5  # 2 events, seq, time, robot
 
 
 def test_history_answers_each_time_with_that_times_world() -> None:

@@ -74,7 +74,7 @@ class Simulation:
             now = self.source.get(self.home, oid)
             if _core(now) != _core(old):
                 raise PlanConflictError(f"{oid} changed in the live twin since the simulation; simulate again")
-        changes = self.source.apply_changes(self.home, self.written)
+        changes = self.source.apply_changes(self.home, self.written, source="task")
         self.committed = True
         return changes
 

@@ -1,0 +1,225 @@
+"""The World's live-twin methods: robot state messages, the event log and its subscription, history and `at`.
+
+Mixed into `World`, which provides the store, the image cache (`_home`), the write path (`_apply`,
+whose commit appends the event in the same update) and `_live` (one `LiveHome` per home).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import threading
+import time as _time
+from collections.abc import Callable, Iterator, Mapping
+from dataclasses import dataclass
+from functools import cached_property
+from typing import Any
+
+import pyoxigraph as ox
+
+from .errors import InvalidTimeError, UnknownObjectError
+from .events import (EVENT, ROBOT_STATE, Event, EventHub, Subscription, decode_stored, event_iri, events_graph,
+                     read_counter)
+from .history import History, compact
+from .live import LiveHome, check_robot, initial_state, resume, step
+from .objects import TwinObject
+from .robot_state import JointTable, RobotState, parse_message
+from .store import EmbeddedStore
+
+DEFAULT_ROBOT_HISTORY_HZ = 10.0
+# A sample is due a little before a full period has passed, so a source at exactly the history rate
+# (with jitter) is kept whole rather than every other message: history holds at least robot_history_hz.
+SAMPLE_SLACK = 0.9
+
+
+@dataclass
+class RobotKit:
+    """The robot model shared by every home's robots (TIAGo), loaded on first use."""
+
+    @cached_property
+    def model(self):  # type: ignore[no-untyped-def]
+        from kinematics.robot import TiagoModel
+
+        return TiagoModel()
+
+    @cached_property
+    def body(self):  # type: ignore[no-untyped-def]
+        from .robot_body import RobotBody
+
+        return RobotBody(self.model)
+
+    @cached_property
+    def table(self) -> JointTable:
+        return JointTable.of(self.model)
+
+
+class LiveTwin:
+    """Robot state, events, history: the part of `World` that keeps the twin live and remembers it."""
+
+    store: Any
+    ontology: Any
+    _lock: threading.RLock
+    _live: dict[str, LiveHome]
+    _kit: RobotKit
+    robot_history_hz: float
+    _home: Callable[[str], Any]
+    _apply: Callable[..., Any]
+
+    # --- per-home live data ----------------------------------------------------------------------
+    def _live_home(self, st: Any) -> LiveHome:
+        """The home's live side, created from the store (counter, robot states and bodies) on first use."""
+        live = self._live.get(st.id)
+        if live is not None:
+            return live
+        counter = read_counter(self.store.values, st.id)
+        g = events_graph(st.id)
+        rows = self.store.query(f"SELECT ?v WHERE {{ GRAPH <{g}> {{ ?s <{ROBOT_STATE}> ?v }} }}")
+        robots = {s.robot: s for s in (RobotState.from_dict(json.loads(r["v"].value)) for r in rows)}
+        live = LiveHome(counter, robots)
+        for rid, state in robots.items():
+            if rid in st.objects:
+                live.install(resume(self._kit.body, st.objects[rid], state, st.objects))
+        self._live[st.id] = live
+        return live
+
+    def _log(self, st: Any) -> LiveHome:
+        """The home's live side with its stored events and history loaded."""
+        live = self._live_home(st)
+        if live.hub is None:
+            g = events_graph(st.id)
+            if isinstance(self.store, EmbeddedStore):
+                quads = self.store.quads(g)
+            else:
+                quads = [ox.Quad(t.subject, t.predicate, t.object, ox.NamedNode(g)) for t in self.store.query(
+                    f"CONSTRUCT {{ ?s <{EVENT}> ?o }} WHERE {{ GRAPH <{g}> {{ ?s <{EVENT}> ?o }} }}")]
+            events, _ = decode_stored(q for q in quads if q.predicate.value == EVENT)
+            live.hub = EventHub(events, live.counter[0] if live.counter else 0)
+            live.history = History(events)
+        return live
+
+    # --- robot state -----------------------------------------------------------------------------
+    @property
+    def robot_model(self) -> Any:
+        """The kinematics.robot.TiagoModel that poses the robots (loaded on first use)."""
+        return self._kit.model
+
+    def set_robot_state(self, home: str, robot: str, message: Mapping[str, Any]) -> RobotState:
+        """Apply a state message `{"time", "joints": {name: value}, "base": {"x", "y", "yaw"}}` (any subset).
+
+        The robot's parts, the object it holds (taken when the hand closes on it, following the grasp
+        frame, let go when the hand opens) and the relations around them are updated and committed with
+        the event in one transaction. A message is a stored history sample if it changes what the robot
+        holds or anything beyond the robot and what it holds, or comes 1/robot_history_hz after the last
+        sample; the others update the live twin and the stream but not the history.
+        """
+        kit = self._kit
+        update = parse_message(message, kit.table)
+        with self._lock, self.store.write_lock:
+            st = self._home(home)
+            live = self._live_home(st)
+            obj = check_robot(self.ontology, st.objects, home, robot)
+            current = live.state_of(robot) or initial_state(obj, kit.table)
+            s = step(self.ontology, st.objects, st.index, live, kit.body, obj, current, update, _time.time())
+            before = live.install(s)
+            try:
+                targets = {oid: st.objects[oid] for oid in live.flips(robot, s.touched, st.objects, st.index)}
+                if targets:
+                    targets[robot] = obj
+                targets.update(s.targets)
+                hz = self.robot_history_hz
+                last = before.last_sample if before is not None else -math.inf
+                due = s.state.held != current.held or hz <= 0 or s.state.time - last >= SAMPLE_SLACK / hz
+                self._apply(st, targets, source="robot", robots={robot: s.state}, sample=due)
+            except BaseException:
+                live.restore(robot, before)
+                raise
+            return s.state
+
+    def robot_state(self, home: str, robot: str, *, at: float | None = None) -> RobotState:
+        """A robot's joints, base pose, time and held object: now, or as recorded at time `at` (epoch s)."""
+        if at is not None:
+            return self.at(home, at).robot_state(home, robot)
+        st = self._home(home)
+        obj = check_robot(self.ontology, st.objects, home, robot)
+        return self._live_home(st).state_of(robot) or initial_state(obj, self._kit.table)
+
+    def robot_parts(self, home: str, robot: str) -> dict[str, list[str]]:
+        """For each part of the robot (hand, arm_1…arm_7, torso, head, base), the objects near it now."""
+        st = self._home(home)
+        check_robot(self.ontology, st.objects, home, robot)
+        return self._live_home(st).near_parts(robot, st.index)
+
+    # --- events ----------------------------------------------------------------------------------
+    def events(self, home: str, *, after: int = 0, limit: int | None = None,
+               follow: bool = False) -> list[Event] | Iterator[Event]:
+        """Stored events with seq > `after` (a list), or with `follow` every event from there on, live (an iterator)."""
+        with self._lock:
+            live = self._log(self._home(home))
+        if follow:
+            return _follow(self.subscribe(home, after=after))
+        return live.hub.after(after, limit)  # type: ignore[union-attr]
+
+    def subscribe(self, home: str, *, after: int | None = None,
+                  notify: Callable[[], None] | None = None) -> Subscription:
+        """New events of a home as they are committed (with `after`: the stored ones after that seq first)."""
+        with self._lock:
+            live = self._log(self._home(home))
+            return live.hub.subscribe(after, notify)  # type: ignore[union-attr]
+
+    # --- history ---------------------------------------------------------------------------------
+    def history(self, home: str, oid: str, t0: float | None = None,
+                t1: float | None = None) -> list[tuple[float, int, TwinObject | None]]:
+        """(time, seq, object or None when removed) of every recorded version of an object within [t0, t1]."""
+        with self._lock:
+            live = self._log(self._home(home))
+        if not live.history.knows(oid):  # type: ignore[union-attr]
+            raise UnknownObjectError(f"object {oid!r} has no history in home {home!r}")
+        return live.history.versions(oid, t0, t1)  # type: ignore[union-attr]
+
+    def at(self, home: str, t: float) -> Any:
+        """A read-only view of the home as the twin held it at time `t` (epoch s), with every query method."""
+        from .world_at import WorldAt
+
+        with self._lock:
+            st = self._home(home)
+            live = self._log(st)
+            history: History = live.history  # type: ignore[assignment]
+            objects = history.objects_at(t)
+        return WorldAt(self, st, objects, t, history, self._kit)
+
+    def compact(self, home: str, *, before: float, hz: float | None = None) -> tuple[int, int]:
+        """Thin stored robot samples older than `before` to `hz` (default robot_history_hz); (kept, dropped).
+
+        Samples dropped fold their changes into the next kept event; no event of another source and no
+        change of what a robot holds is dropped. One store transaction.
+        """
+        rate = hz if hz is not None else self.robot_history_hz
+        if not (rate > 0 and math.isfinite(rate)):
+            raise InvalidTimeError(f"compaction needs a positive rate in Hz, not {rate}")
+        with self._lock, self.store.write_lock:
+            st = self._home(home)
+            live = self._log(st)
+            old = {e.seq: e for e in live.hub.events}  # type: ignore[union-attr]
+            kept = compact(list(old.values()), before, rate)
+            kept_seqs = {e.seq for e in kept}
+            gone = [old[s] for s in old if s not in kept_seqs] + [e for e in kept if e is not old[e.seq]]
+            new = [e for e in kept if e is not old[e.seq]]
+            if gone:
+                g = events_graph(home)
+                dels = " ".join(f"<{event_iri(home, e.seq)}> <{EVENT}> {ox.Literal(old[e.seq].to_json())} ." for e in gone)
+                ins = " ".join(f"<{event_iri(home, e.seq)}> <{EVENT}> {ox.Literal(e.to_json())} ." for e in new)
+                self.store.update(f"DELETE DATA {{ GRAPH <{g}> {{ {dels} }} }} ;\nINSERT DATA {{ GRAPH <{g}> {{ {ins} }} }}")
+                live.hub.replace(kept)  # type: ignore[union-attr]
+                live.history = History(kept)
+            return len(kept), len(old) - len(kept)
+
+
+def _follow(sub: Subscription) -> Iterator[Event]:
+    with sub:
+        while True:
+            e = sub.get(timeout=1.0)
+            if e is not None:
+                yield e
+
+
+__all__ = ["DEFAULT_ROBOT_HISTORY_HZ", "LiveTwin", "RobotKit"]
