@@ -25,7 +25,8 @@ def open_world(args: argparse.Namespace) -> World:
     store_url = getattr(args, "store", None)
     data = getattr(args, "data", None)
     # With --store the data directory only holds the ontology classification cache.
-    world = World.open(Path(data) if data is not None else None, store_url=store_url or None)
+    world = World.open(Path(data) if data is not None else None, store_url=store_url or None,
+                       robot_history_hz=float(getattr(args, "robot_history_hz", 10.0)))
     if DEFAULT_HOME not in world.homes():
         world.load_bundled_scene(DEFAULT_HOME)
     return world

@@ -1,4 +1,4 @@
-"""The `semantic-twin` command line: demo (the main job) and serve."""
+"""The `semantic-twin` command line: demo (the main job), serve, and replay / compact of a home's history."""
 
 from __future__ import annotations
 
@@ -61,6 +61,37 @@ def _serve(args: argparse.Namespace) -> int:
     return run(args, extensions)
 
 
+def _replay(args: argparse.Namespace) -> int:
+    from .replay import replay
+    from .times import parse_time
+
+    start = parse_time(args.t_from, "--from") if args.t_from is not None else None
+    end = parse_time(args.t_to, "--to") if args.t_to is not None else None
+    world = World.open(args.data)
+    try:
+        summary = replay(world, args.home, args.rrd, start=start, end=end)
+    finally:
+        world.close()
+    print(f"{args.rrd}: {summary.events} events, {summary.robot_samples} robot samples, "
+          f"{summary.end - summary.start:.1f} s of wall-clock time")
+    return 0
+
+
+def _compact(args: argparse.Namespace) -> int:
+    import time
+
+    from .times import parse_time
+
+    before = parse_time(args.before, "--before") if args.before is not None else time.time() - 3600.0
+    world = World.open(args.data)
+    try:
+        kept, dropped = world.compact(args.home, before=before, hz=args.hz)
+    finally:
+        world.close()
+    print(f"home {args.home}: {dropped} robot samples dropped, {kept} events kept")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="semantic-twin", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -85,7 +116,22 @@ def build_parser() -> argparse.ArgumentParser:
     serve.add_argument("--query-timeout", type=float, default=10.0, help="SPARQL query time limit in seconds")
     serve.add_argument("--rerun", nargs="?", const="rerun+http://127.0.0.1:9876/proxy", default=None, metavar="URL",
                        help="stream world changes live to a Rerun viewer (default URL rerun+http://127.0.0.1:9876/proxy)")
+    serve.add_argument("--robot-history-hz", type=float, default=10.0, metavar="HZ",
+                       help="robot states kept in the history per second (default 10; 0 keeps every message)")
     serve.set_defaults(func=_serve)
+    replay = sub.add_parser("replay", help="write a home's recorded history to a Rerun recording")
+    replay.add_argument("--data", type=Path, required=True, help="embedded store directory (the server stopped)")
+    replay.add_argument("--home", default=DEFAULT_HOME)
+    replay.add_argument("--from", dest="t_from", default=None, help="start (RFC 3339 or epoch s; default: the first event)")
+    replay.add_argument("--to", dest="t_to", default=None, help="end (default: the last event)")
+    replay.add_argument("--rrd", type=Path, required=True, help="the .rrd file to write")
+    replay.set_defaults(func=_replay)
+    compact = sub.add_parser("compact", help="thin a home's old robot samples (object changes are all kept)")
+    compact.add_argument("--data", type=Path, required=True, help="embedded store directory (the server stopped)")
+    compact.add_argument("--home", default=DEFAULT_HOME)
+    compact.add_argument("--before", default=None, help="thin samples older than this (default: one hour ago)")
+    compact.add_argument("--hz", type=float, default=1.0, help="samples per second to keep (default 1)")
+    compact.set_defaults(func=_compact)
     return parser
 
 

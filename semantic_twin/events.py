@@ -165,39 +165,38 @@ class Subscription:
 
 
 class EventHub:
-    """A home's event log in this process: stored events (seq order) and the live subscribers."""
+    """A home's event log in this process: the stored events in seq order (once loaded) and the live subscribers."""
 
-    def __init__(self, events: list[Event], last_seq: int) -> None:
-        self.events = events
-        self._seqs = [e.seq for e in events]
-        self.last_seq = last_seq
+    def __init__(self) -> None:
+        self.events: list[Event] | None = None  # None until `load`: subscribing to new events needs no log
+        self._seqs: list[int] = []
         self._subscribers: list[Subscription] = []
         self._lock = threading.Lock()
 
-    def after(self, seq: int, limit: int | None = None) -> list[Event]:
-        """Stored events with seq > `seq`, oldest first."""
-        i = bisect.bisect_right(self._seqs, seq)
-        return self.events[i: None if limit is None else i + limit]
-
-    def replace(self, events: list[Event]) -> None:
-        """The stored log after a compaction."""
+    def load(self, events: list[Event]) -> None:
+        """Hold the stored log (seq order); later stored events are appended as they are published."""
         with self._lock:
             self.events = list(events)
             self._seqs = [e.seq for e in self.events]
 
+    def after(self, seq: int, limit: int | None = None) -> list[Event]:
+        """Stored events with seq > `seq`, oldest first (the log must be loaded)."""
+        assert self.events is not None, "EventHub.after before load"
+        i = bisect.bisect_right(self._seqs, seq)
+        return self.events[i: None if limit is None else i + limit]
+
     def publish(self, event: Event) -> None:
-        """Record a committed event (stored ones join the log) and hand it to every subscriber."""
+        """Record a committed event (stored ones join a loaded log) and hand it to every subscriber."""
         with self._lock:
-            if event.stored:
+            if event.stored and self.events is not None:
                 self.events.append(event)
                 self._seqs.append(event.seq)
-            self.last_seq = max(self.last_seq, event.seq)
             subscribers = list(self._subscribers)
         for s in subscribers:
             s.put(event)
 
     def subscribe(self, after: int | None = None, notify: Callable[[], None] | None = None) -> Subscription:
-        """A subscription to new events; with `after`, the stored events after that seq come first."""
+        """A subscription to new events; with `after` (log loaded), the stored events after that seq come first."""
         sub = Subscription(self, notify)
         with self._lock:
             for e in self.after(after) if after is not None else ():

@@ -61,8 +61,8 @@ class LiveHome:
         self.parts = SpatialIndex()
         self.counter = counter  # (last seq, last event time) as stored; None before the first event
         self.stored_robots: dict[str, RobotState] = dict(stored_robots or {})
-        self.hub: EventHub | None = None
-        self.history: History | None = None
+        self.hub = EventHub()
+        self.history: History | None = None  # built with the hub's log, on first use
 
     def state_of(self, rid: str) -> RobotState | None:
         """The robot's live state (None before its first message)."""

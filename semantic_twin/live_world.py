@@ -18,7 +18,7 @@ from typing import Any
 import pyoxigraph as ox
 
 from .errors import InvalidTimeError, UnknownObjectError
-from .events import (EVENT, ROBOT_STATE, Event, EventHub, Subscription, decode_stored, event_iri, events_graph,
+from .events import (EVENT, ROBOT_STATE, Event, Subscription, decode_stored, event_iri, events_graph,
                      read_counter)
 from .history import History, compact
 from .live import LiveHome, check_robot, initial_state, resume, step
@@ -85,7 +85,7 @@ class LiveTwin:
     def _log(self, st: Any) -> LiveHome:
         """The home's live side with its stored events and history loaded."""
         live = self._live_home(st)
-        if live.hub is None:
+        if live.hub.events is None:
             g = events_graph(st.id)
             if isinstance(self.store, EmbeddedStore):
                 quads = self.store.quads(g)
@@ -93,7 +93,7 @@ class LiveTwin:
                 quads = [ox.Quad(t.subject, t.predicate, t.object, ox.NamedNode(g)) for t in self.store.query(
                     f"CONSTRUCT {{ ?s <{EVENT}> ?o }} WHERE {{ GRAPH <{g}> {{ ?s <{EVENT}> ?o }} }}")]
             events, _ = decode_stored(q for q in quads if q.predicate.value == EVENT)
-            live.hub = EventHub(events, live.counter[0] if live.counter else 0)
+            live.hub.load(events)
             live.history = History(events)
         return live
 
@@ -157,14 +157,17 @@ class LiveTwin:
             live = self._log(self._home(home))
         if follow:
             return _follow(self.subscribe(home, after=after))
-        return live.hub.after(after, limit)  # type: ignore[union-attr]
+        return live.hub.after(after, limit)
 
     def subscribe(self, home: str, *, after: int | None = None,
                   notify: Callable[[], None] | None = None) -> Subscription:
-        """New events of a home as they are committed (with `after`: the stored ones after that seq first)."""
+        """New events of a home as they are committed (with `after`: the stored ones after that seq first).
+
+        `notify` is called from the writer's thread after each event is queued (keep it short)."""
         with self._lock:
-            live = self._log(self._home(home))
-            return live.hub.subscribe(after, notify)  # type: ignore[union-attr]
+            st = self._home(home)
+            live = self._log(st) if after is not None else self._live_home(st)
+            return live.hub.subscribe(after, notify)
 
     # --- history ---------------------------------------------------------------------------------
     def history(self, home: str, oid: str, t0: float | None = None,
@@ -199,7 +202,7 @@ class LiveTwin:
         with self._lock, self.store.write_lock:
             st = self._home(home)
             live = self._log(st)
-            old = {e.seq: e for e in live.hub.events}  # type: ignore[union-attr]
+            old = {e.seq: e for e in live.hub.events or ()}
             kept = compact(list(old.values()), before, rate)
             kept_seqs = {e.seq for e in kept}
             gone = [old[s] for s in old if s not in kept_seqs] + [e for e in kept if e is not old[e.seq]]
@@ -209,7 +212,7 @@ class LiveTwin:
                 dels = " ".join(f"<{event_iri(home, e.seq)}> <{EVENT}> {ox.Literal(old[e.seq].to_json())} ." for e in gone)
                 ins = " ".join(f"<{event_iri(home, e.seq)}> <{EVENT}> {ox.Literal(e.to_json())} ." for e in new)
                 self.store.update(f"DELETE DATA {{ GRAPH <{g}> {{ {dels} }} }} ;\nINSERT DATA {{ GRAPH <{g}> {{ {ins} }} }}")
-                live.hub.replace(kept)  # type: ignore[union-attr]
+                live.hub.load(kept)
                 live.history = History(kept)
             return len(kept), len(old) - len(kept)
 

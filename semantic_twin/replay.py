@@ -12,6 +12,7 @@ from pathlib import Path
 
 import rerun as rr
 
+from .errors import InvalidTimeError
 from .events import Event
 from .viz import paths
 from .viz.household import is_robot
@@ -51,7 +52,7 @@ def replay(world, home: str, out: Path, *, start: float | None = None, end: floa
 
     events = world.events(home)
     if not events:
-        raise ValueError(f"home {home!r} has no recorded events")
+        raise InvalidTimeError(f"home {home!r} has no recorded events")
     t0 = events[0].time if start is None else start
     t1 = events[-1].time if end is None else end
     past = world.at(home, t0)

@@ -14,7 +14,6 @@ from __future__ import annotations
 import argparse
 import threading
 import time
-from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
@@ -32,7 +31,7 @@ APP_ID = "semantic_twin_live"
 
 
 class LiveStreamer:
-    """Subscribes to a World (`add_listener`) and logs every committed change of one home to a Rerun sink.
+    """Subscribes to a World's events (`subscribe`) and logs every committed change of one home to a Rerun sink.
 
     url: a gRPC viewer/proxy URL (must be 127.0.0.1 / localhost unless allow_remote), or None with
     `save` for a file (tests). The robot (the home's Tiago object) is drawn from its meshes at its base
@@ -53,6 +52,9 @@ class LiveStreamer:
         self._robot = None  # kinematics.robot.TiagoModel, loaded on start
         self._view = None
         self._q_chain: np.ndarray | None = None
+        self._q_full: np.ndarray | None = None  # the robot's live joints (from its state messages), once any came
+        self._sub = None
+        self._body = None  # robot_body.RobotBody: joint names → the full configuration
         self._lock = threading.Lock()
         self._t0 = 0.0
         self.scene: SceneLog | None = None
@@ -83,15 +85,13 @@ class LiveStreamer:
             for o in objects:
                 if is_robot(o):
                     self._pose_robot(o)
-        self.world.add_listener(self._on_change)
+        self._sub = self.world.subscribe(self.home, notify=self._on_events)
         return self
 
     def stop(self) -> None:
         """Unsubscribe, flush and close the sinks."""
-        try:
-            self.world.remove_listener(self._on_change)
-        except ValueError:
-            pass
+        if self._sub is not None:
+            self._sub.close()
         self.rec.flush()
         self.rec.disconnect()
 
@@ -107,13 +107,21 @@ class LiveStreamer:
         paths.set_time(self.rec, t)
         return t
 
-    def _on_change(self, home: str, changes: Mapping[str, TwinObject | None]) -> None:
-        if home != self.home or self.scene is None:
+    def _on_events(self) -> None:
+        if self.scene is None or self._sub is None:
             return
         with self._lock:
-            self._now()
-            if self.scene.apply(self.rec, changes):
-                self.events += 1
+            for event in self._sub.drain():
+                self._now()
+                for state in event.robots.values():
+                    if self._body is not None:
+                        self._q_full = self._body.configuration(state.joints)
+                moved = self.scene.apply(self.rec, event.objects)
+                robot = next((o for o in self.scene.objects.values() if is_robot(o)), None)
+                if event.robots and robot is not None and robot.id not in moved:
+                    self._pose_robot(robot)  # the arm moved, the base did not
+                if moved or event.robots:
+                    self.events += 1
 
     def _load_robot(self) -> None:
         if self._view is None:
@@ -121,8 +129,11 @@ class LiveStreamer:
 
             from .viz.robot import RobotView
 
+            from .robot_body import RobotBody
+
             self._robot = TiagoModel()
             self._view = RobotView(self._robot)
+            self._body = RobotBody(self._robot)
 
     def _base(self, o: TwinObject):
         from kinematics.robot import world_T_base
@@ -131,6 +142,9 @@ class LiveStreamer:
 
     def _pose_robot(self, o: TwinObject) -> None:
         if self._view is None:
+            return
+        if self._q_full is not None:
+            self._view.log_pose(self.rec, self._q_full, self._base(o))
             return
         q = self._q_chain if self._q_chain is not None else self._robot.mid_configuration()
         self._view.log_pose(self.rec, self._view.full_configuration(q), self._base(o))

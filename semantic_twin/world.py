@@ -382,12 +382,12 @@ class World(LiveTwin):
         for rid in robots:
             if event.stored and rid in live.robots:
                 live.robots[rid].last_sample = robots[rid].time
-        if live.hub is not None:
-            for e in stored:
-                live.hub.publish(e)
-                live.history.add(e)  # type: ignore[union-attr]
-            if not event.stored:
-                live.hub.publish(event)
+        for e in stored:
+            live.hub.publish(e)
+            if live.history is not None:
+                live.history.add(e)
+        if not event.stored:
+            live.hub.publish(event)
         for listener in list(self._listeners):
             try:
                 listener(state.id, new)

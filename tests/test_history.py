@@ -83,7 +83,8 @@ def test_compaction_thins_samples_and_never_drops_an_object_change() -> None:
 
 
 def test_a_subscription_gets_the_backlog_then_live_events_in_order() -> None:
-    hub = EventHub([Event(1, 1.0, "rest"), Event(2, 2.0, "rest")], 2)
+    hub = EventHub()
+    hub.load([Event(1, 1.0, "rest"), Event(2, 2.0, "rest")])
     woken = []
     with hub.subscribe(after=1, notify=lambda: woken.append(1)) as sub:
         hub.publish(Event(3, 3.0, "robot", stored=False))
@@ -92,4 +93,4 @@ def test_a_subscription_gets_the_backlog_then_live_events_in_order() -> None:
         assert len(woken) == 2 and sub.get(timeout=0.01) is None
     hub.publish(Event(5, 5.0, "rest"))
     assert [e.seq for e in hub.after(2)] == [4, 5]  # live-only telemetry is not in the stored log
-    assert [e.seq for e in hub.after(0, limit=2)] == [1, 2] and hub.last_seq == 5
+    assert [e.seq for e in hub.after(0, limit=2)] == [1, 2]

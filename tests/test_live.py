@@ -164,3 +164,29 @@ def test_the_past_is_read_only(lab: World) -> None:
     with pytest.raises(ReadOnlyError):
         past.set_robot_state(H, "tiago", {})
     assert lab.get(H, "cup").pose.x == 3.34
+
+
+def test_the_replay_command_writes_a_recording_that_verifies(tmp_path: Path, ontology: Ontology) -> None:
+    import subprocess
+    import sys
+
+    data = tmp_path / "data"
+    w = World.open(data, ontology=ontology)
+    w.load_bundled_scene(H)
+    t0 = time.time() + 1.0
+    msgs = drive(w, t0)
+    for m in msgs:
+        w.set_robot_state(H, "tiago", m)
+    w.close()
+    out = tmp_path / "out.rrd"
+    bin_dir = Path(sys.executable).parent
+    run = subprocess.run([str(bin_dir / "semantic-twin"), "replay", "--data", str(data), "--home", H,
+                          "--from", str(t0), "--rrd", str(out)], capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stderr
+    assert f"{len(msgs) - 1} events" in run.stdout  # the one at --from is the starting world
+    verify = subprocess.run([str(bin_dir / "rerun"), "rrd", "verify", str(out)], capture_output=True, text=True,
+                            timeout=120)
+    assert verify.returncode == 0, verify.stderr
+    bad = subprocess.run([str(bin_dir / "semantic-twin"), "replay", "--data", str(data), "--from", "soon",
+                          "--rrd", str(out)], capture_output=True, text=True, timeout=300)
+    assert bad.returncode == 2 and "InvalidTimeError" in bad.stderr

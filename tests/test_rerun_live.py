@@ -145,3 +145,19 @@ def test_serve_rerun_streams_a_rest_move_to_a_headless_viewer(tmp_path):
         if serve is not None:
             _stop(serve)
         _stop(viewer)
+
+
+def test_robot_state_messages_move_the_arm_in_the_live_view(small_home, tmp_path):
+    out = tmp_path / "arm.rrd"
+    streamer = LiveStreamer(small_home, None, home="flat", save=out).start()
+    for k in range(3):
+        small_home.set_robot_state("flat", "tiago", {"joints": {"arm_1_joint": 0.5 * k, "torso_lift_joint": 0.1 * k}})
+    streamer.stop()
+    assert streamer.events == 3
+    reader = RrdReader(str(out))
+    hand = [np.ravel(v)[:3] for _, v in rows(reader, "/geometric/robot/arm_6_link", "Transform3D:translation")]
+    assert len(hand) >= 3  # at start, then as the messages come
+    final = small_home.robot_state("flat", "tiago")
+    assert final.joints["torso_lift_joint"] == pytest.approx(0.2)
+    assert hand[-1][2] - hand[-2][2] > 0.09  # the torso lifted the arm
+    assert np.linalg.norm(hand[-1][:2] - hand[-2][:2]) > 0.05  # the shoulder turned it
