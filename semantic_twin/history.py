@@ -1,13 +1,14 @@
 """A home's history from its stored events: every object's versions and robot samples, read `at` a time; compaction.
 
-Versions are kept per object as parallel lists sorted by time, so the world at t is one bisection per
-object (10k objects: a few ms), independent of how many events the home has had.
+Versions are kept per object as parallel lists sorted by time, so an object at t is one bisection,
+independent of how many events the home has had; `ObjectsAt` resolves objects only as a query touches
+them, and a type index of every object that ever had a type narrows class queries first.
 """
 
 from __future__ import annotations
 
 import bisect
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import replace
 
 from .errors import InvalidTimeError
@@ -25,6 +26,7 @@ class History:
         self._versions: dict[str, list[TwinObject | None]] = {}
         self._robot_times: dict[str, list[float]] = {}
         self._robot_states: dict[str, list[RobotState]] = {}
+        self._ever_typed: dict[str, set[str]] = {}  # type → ids that had it at some time
         self.start: float | None = None
         self.end: float | None = None
         for e in events:
@@ -36,6 +38,10 @@ class History:
             self.start = event.time
         self.end = event.time
         for oid, o in event.objects.items():
+            if o is not None and (oid not in self._versions or self._versions[oid][-1] is None
+                                  or self._versions[oid][-1].types != o.types):
+                for t in o.types:
+                    self._ever_typed.setdefault(t, set()).add(oid)
             self._times.setdefault(oid, []).append(event.time)
             self._seqs.setdefault(oid, []).append(event.seq)
             self._versions.setdefault(oid, []).append(o)
@@ -49,17 +55,18 @@ class History:
             since = "has no events yet" if self.start is None else f"starts at {self.start}"
             raise InvalidTimeError(f"time {t} is before the recorded history (it {since})")
 
-    def objects_at(self, t: float) -> dict[str, TwinObject]:
-        """Every object as the twin held it at time t (after all events at t)."""
+    def objects_at(self, t: float) -> ObjectsAt:
+        """Every object as the twin held it at time t (after all events at t), resolved as it is read."""
         self.check(t)
-        out: dict[str, TwinObject] = {}
-        for oid, times in self._times.items():
-            i = bisect.bisect_right(times, t)
-            if i:
-                o = self._versions[oid][i - 1]
-                if o is not None:
-                    out[oid] = o
-        return out
+        return ObjectsAt(self, t)
+
+    def version_at(self, oid: str, t: float) -> TwinObject | None:
+        """One object at time t (None: absent then)."""
+        times = self._times.get(oid)
+        if times is None:
+            return None
+        i = bisect.bisect_right(times, t)
+        return self._versions[oid][i - 1] if i else None
 
     def versions(self, oid: str, t0: float | None = None, t1: float | None = None) -> list[tuple[float, int, TwinObject | None]]:
         """(time, seq, object or None if removed) of each change of one object within [t0, t1]."""
@@ -77,6 +84,42 @@ class History:
         times = self._robot_times.get(rid, [])
         i = bisect.bisect_right(times, t)
         return self._robot_states[rid][i - 1] if i else None
+
+
+class ObjectsAt(Mapping[str, TwinObject]):
+    """The objects of a home at one time, as a read-only mapping that bisects each object on first read."""
+
+    _ABSENT = object()
+
+    def __init__(self, history: History, t: float) -> None:
+        self._history, self._t = history, t
+        self._seen: dict[str, object] = {}
+
+    def _lookup(self, oid: str) -> object:
+        v = self._seen.get(oid)
+        if v is None:
+            o = self._history.version_at(oid, self._t)
+            v = self._seen[oid] = o if o is not None else ObjectsAt._ABSENT
+        return v
+
+    def __getitem__(self, oid: str) -> TwinObject:
+        v = self._lookup(oid)
+        if v is ObjectsAt._ABSENT:
+            raise KeyError(oid)
+        return v  # type: ignore[return-value]
+
+    def __contains__(self, oid: object) -> bool:
+        return isinstance(oid, str) and self._lookup(oid) is not ObjectsAt._ABSENT
+
+    def __iter__(self) -> Iterator[str]:
+        return (oid for oid in self._history._times if oid in self)
+
+    def __len__(self) -> int:
+        return sum(1 for _ in self)
+
+    def ids_of_type(self, cls: str) -> set[str]:
+        """Ids of the objects whose type closure holds `cls` at this time."""
+        return {oid for oid in self._history._ever_typed.get(cls, ()) if oid in self and cls in self[oid].types}
 
 
 def thinnable(event: Event, held_before: dict[str, str | None]) -> bool:

@@ -6,12 +6,18 @@ import threading
 from typing import Any
 
 from .errors import TwinError, UnknownHomeError
-from .history import History
+from .history import History, ObjectsAt
 from .image import HomeState
 from .live import check_robot, initial_state
-from .objects import TwinObject
 from .robot_state import RobotState
 from .world import World
+
+
+class HistoricState(HomeState):
+    """A home image whose objects are those recorded at one time (`history.ObjectsAt`)."""
+
+    def ids_of_type(self, cls: str) -> set[str]:
+        return self.objects.ids_of_type(cls)  # type: ignore[attr-defined]
 
 
 class ReadOnlyError(TwinError):
@@ -21,7 +27,7 @@ class ReadOnlyError(TwinError):
 class WorldAt(World):
     """The World's query methods answered from a home's recorded objects at one time (no writes, no SPARQL)."""
 
-    def __init__(self, world: World, st: HomeState, objects: dict[str, TwinObject], t: float,
+    def __init__(self, world: World, st: HomeState, objects: ObjectsAt, t: float,
                  history: History, kit: Any) -> None:
         # No World.__init__: this view owns no store; it answers from the objects recorded at time t.
         self.ontology = world.ontology
@@ -32,7 +38,7 @@ class WorldAt(World):
         self._lock = threading.RLock()
         self._listeners = []
         self._live = {}
-        self._state = HomeState(st.id, st.label, f"at {t}", st.rooms, objects, {})
+        self._state = HistoricState(st.id, st.label, f"at {t}", st.rooms, objects, {})  # type: ignore[arg-type]
 
     def _home(self, home: str) -> HomeState:
         if home != self._state.id:

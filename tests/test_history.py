@@ -15,7 +15,8 @@ from semantic_twin.robot_state import RobotState
 
 def cup(x: float, near: tuple[str, ...] = ()) -> TwinObject:
     from semantic_twin.objects import Relations
-    return TwinObject("cup", "Cup", Pose(x, 0.0, 0.75), Size(0.08, 0.08, 0.1), relations=Relations(near=near))
+    return TwinObject("cup", "Cup", Pose(x, 0.0, 0.75), Size(0.08, 0.08, 0.1), types=("Cup", "HouseholdObject"),
+                      relations=Relations(near=near))
 
 
 def robot(t: float, x: float, held: str | None = None) -> RobotState:
@@ -51,7 +52,8 @@ def test_history_answers_each_time_with_that_times_world() -> None:
     assert h.objects_at(10.0)["cup"].pose.x == 1.0
     assert h.objects_at(11.9)["cup"].pose.x == 1.0
     assert h.objects_at(12.0)["cup"].pose.x == 3.0  # after every event at that instant
-    assert "cup" not in h.objects_at(15.0)
+    assert "cup" not in h.objects_at(15.0) and dict(h.objects_at(15.0)) == {}
+    assert h.objects_at(12.0).ids_of_type("Cup") == {"cup"} and h.objects_at(15.0).ids_of_type("Cup") == set()
     assert [(t, s) for t, s, _ in h.versions("cup", 11.0, 14.0)] == [(12.0, 2), (12.0, 3)]
 
 
