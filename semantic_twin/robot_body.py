@@ -46,6 +46,8 @@ class RobotBody:
         joints: list[int] = []
         parts: list[str] = []
         for g in robot.full_collision_model.geometryObjects:
+            if self.model.names[g.parentJoint].startswith("hand_"):
+                continue  # fingers: the hand's safety box (on the wrist) already envelops them
             shape = g.geometry
             shape.computeLocalAABB()
             lo, hi = np.asarray(shape.aabb_local.min_), np.asarray(shape.aabb_local.max_)
@@ -53,10 +55,13 @@ class RobotBody:
             corners.append(box @ g.placement.rotation.T + g.placement.translation)  # in the parent joint's frame
             joints += [g.parentJoint] * 8
             parts += [part_of(g.name, self.model.names[g.parentJoint])] * 8
-        self._corners = np.concatenate(corners)
-        self._joint_of = np.array(joints)
         self.parts: tuple[str, ...] = tuple(dict.fromkeys(parts))
-        self._part_of = np.array([self.parts.index(p) for p in parts])
+        part_index = np.array([self.parts.index(p) for p in parts])
+        order = np.argsort(part_index, kind="stable")  # corners grouped by part, for reduceat
+        self._corners = np.concatenate(corners)[order]
+        self._joints = sorted(set(joints))  # the joints that carry geometry, in model order
+        self._joint_of = np.array([self._joints.index(j) for j in joints])[order]
+        self._starts = np.searchsorted(part_index[order], np.arange(len(self.parts)))
         self._idx_q = {self.model.names[j]: (self.model.joints[j].idx_q, self.model.joints[j].nq)
                        for j in range(1, self.model.njoints)}
 
@@ -77,20 +82,28 @@ class RobotBody:
         world_T_base = base.world_T_base()
         with self._lock:
             pin.forwardKinematics(self.model, self._data, q)
-            rot = np.array([m.rotation for m in self._data.oMi])
-            trans = np.array([m.translation for m in self._data.oMi])
+            placements = [self._data.oMi[j] for j in self._joints]
+            rot = np.array([m.rotation for m in placements])
+            trans = np.array([m.translation for m in placements])
             base_T_grasp = pin.updateFramePlacement(self.model, self._data, self._grasp_frame).copy()
         j = self._joint_of
         points = np.einsum("nij,nj->ni", rot[j], self._corners) + trans[j]
         points = points @ world_T_base.rotation.T + world_T_base.translation
+        lo = np.minimum.reduceat(points, self._starts).tolist()
+        hi = np.maximum.reduceat(points, self._starts).tolist()
         boxes: dict[str, tuple[Pose, Size]] = {}
-        for k, part in enumerate(self.parts):
-            p = points[self._part_of == k]
-            lo, hi = p.min(axis=0), p.max(axis=0)
-            size = np.maximum(hi - lo, 1e-3)
-            boxes[part] = (Pose(float((lo[0] + hi[0]) / 2), float((lo[1] + hi[1]) / 2), float(lo[2]), 0.0),
-                           Size(float(size[0]), float(size[1]), float(size[2])))
+        for part, a, b in zip(self.parts, lo, hi):
+            # FK of finite joint values is finite: the values need no re-validation
+            boxes[part] = (_trusted(Pose, x=(a[0] + b[0]) / 2, y=(a[1] + b[1]) / 2, z=a[2], yaw=0.0),
+                           _trusted(Size, x=max(b[0] - a[0], 1e-3), y=max(b[1] - a[1], 1e-3), z=max(b[2] - a[2], 1e-3)))
         return boxes, world_T_base * base_T_grasp
+
+
+def _trusted(cls, **values: float):  # type: ignore[no-untyped-def]
+    """A frozen value built without its validation (for values computed, not received)."""
+    obj = object.__new__(cls)
+    obj.__dict__.update(values)
+    return obj
 
 
 def hand_closure(joints: Mapping[str, float], robot: TiagoModel) -> float:
