@@ -190,3 +190,28 @@ def test_the_replay_command_writes_a_recording_that_verifies(tmp_path: Path, ont
     bad = subprocess.run([str(bin_dir / "semantic-twin"), "replay", "--data", str(data), "--from", "soon",
                           "--rrd", str(out)], capture_output=True, text=True, timeout=300)
     assert bad.returncode == 2 and "InvalidTimeError" in bad.stderr
+
+
+def test_feasibility_seeds_its_grasp_from_the_live_arm(lab: World) -> None:
+    import numpy as np
+
+    from semantic_twin.tasks import Planner, Reach
+
+    class SeenReach(Reach):
+        """The real checker, remembering the arm configuration each check started from."""
+
+        seen: list = []
+
+        def check(self, target, base, obstacles, q_current=None):  # type: ignore[no-untyped-def]
+            self.seen.append(q_current)
+            return super().check(target, base, obstacles, q_current)
+
+    planner = Planner(lab, reach=SeenReach())
+    assert planner.feasibility(H, "pick", "cup").feasible
+    assert SeenReach.seen[-1] is None  # no state message yet: the neutral seed
+    t0 = time.time() + 1.0
+    for m in drive(lab, t0)[:-2]:  # the arm at the grasp, the hand still open
+        lab.set_robot_state(H, "tiago", m)
+    live = np.array([lab.robot_state(H, "tiago").joints[n] for n in planner.reach.robot.joint_names])
+    result = planner.feasibility(H, "pick", "cup", allow_base_motion=False)
+    assert result.feasible and np.array_equal(SeenReach.seen[-1], live)

@@ -13,6 +13,8 @@ import time
 from collections.abc import Callable
 from typing import Any
 
+import numpy as np
+
 from kinematics.grasp import BasePose, GraspObject
 
 from ..errors import UnknownObjectError
@@ -144,6 +146,16 @@ class _Run:
             self.require("kinematic", "robot", False, "no robot in the home: add a Robot (e.g. a Tiago) with its base pose")
         return self.o(self.robot_id)  # type: ignore[arg-type]
 
+    def _live_arm(self, robot: TwinObject) -> Any:
+        """The arm's joints from the robot's live state (None before any state message: a neutral seed)."""
+        state_of = getattr(self.world, "robot_state", None)
+        if state_of is None:
+            return None
+        state = state_of(self.home, robot.id)
+        if state.time == 0.0:
+            return None
+        return np.array([state.joints[n] for n in self.p.reach.robot.joint_names])
+
     def _reach(self, purpose: str, subject: TwinObject, target: GraspObject | None = None,
                exclude: tuple[str, ...] = ()) -> None:
         """Check the hand reaches `target` (or subject's handle if None) from the current base; else move the base."""
@@ -161,7 +173,7 @@ class _Run:
             return G.obstacles(self.objects, skip, (b.x, b.y))
 
         what = {"grasp": "grasp", "place": "placing", "slice": "slicing", "pour": "pouring"}.get(purpose, "handle")
-        r = self.p.reach.check(target_at(base), base, obstacles_at(base))
+        r = self.p.reach.check(target_at(base), base, obstacles_at(base), self._live_arm(robot))
         here = f"from the current base pose ({base.x:.2f}, {base.y:.2f}, yaw {base.yaw:.2f})"
         if r.ok:
             self.check("kinematic", purpose, True, f"{what} of {subject.id} {here}: {r.reason}", subject.id, **r.data)

@@ -17,6 +17,8 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+import numpy as np
+
 from kinematics.collision import WorldObstacle
 from kinematics.grasp import (BASE_RADIUS_M, GRASP_CANDIDATES, BasePose, GraspObject, GraspPlan, arm_reach,
                               plan_grasp, propose_base_poses, search_base_pose, shoulder_distance)
@@ -77,9 +79,10 @@ class Reach:
         robot_geometry(self.robot)
         arm_reach(self.robot)
 
-    def _plan(self, target: GraspObject, base: BasePose, obstacles: Sequence[WorldObstacle]) -> GraspPlan:
+    def _plan(self, target: GraspObject, base: BasePose, obstacles: Sequence[WorldObstacle],
+              q_current: np.ndarray | None = None) -> GraspPlan:
         return plan_grasp(self.robot, target, base, obstacles=obstacles, approach_distance=APPROACH_M,
-                          time_budget_s=self.ik_budget_s)
+                          time_budget_s=self.ik_budget_s, q_current=q_current)
 
     def _result(self, plan: GraspPlan, target: GraspObject, obstacles: int) -> ReachResult:
         base = plan.base_pose
@@ -104,9 +107,12 @@ class Reach:
         return ReachResult(True, reason, base, data)
 
     # --- one base pose ---------------------------------------------------------------------------
-    def check(self, target: GraspObject, base: BasePose, obstacles: Sequence[WorldObstacle]) -> ReachResult:
-        """Can the hand grasp `target` (side grasp, 10 cm approach) from `base`, collision-free among `obstacles`?"""
-        return self._result(self._plan(target, base, obstacles), target, len(obstacles))
+    def check(self, target: GraspObject, base: BasePose, obstacles: Sequence[WorldObstacle],
+              q_current: np.ndarray | None = None) -> ReachResult:
+        """Can the hand grasp `target` (side grasp, 10 cm approach) from `base`, collision-free among `obstacles`?
+
+        q_current: the arm's live configuration (the robot's state), which seeds the IK."""
+        return self._result(self._plan(target, base, obstacles, q_current), target, len(obstacles))
 
     # --- base-pose search ----------------------------------------------------------------------
     def candidates(self, around: GraspObject, furniture: Sequence[WorldObstacle], current: BasePose,
