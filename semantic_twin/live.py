@@ -146,15 +146,6 @@ def boxes(parts: Mapping[str, tuple[Pose, Size]]) -> dict[str, Box]:
     return {name: Box(pose, size) for name, (pose, size) in parts.items()}
 
 
-def _with_state(onto: Ontology, o: TwinObject, **states: bool) -> TwinObject:
-    state = dict(o.state)
-    for name, value in states.items():
-        domain = onto.state_domains.get(name)
-        if domain is not None and onto.is_a(o.cls, domain):
-            state[name] = value
-    return o.with_(state=state)
-
-
 def resume(body: RobotBody, robot: TwinObject, state: RobotState, objects: Mapping[str, TwinObject]) -> Step:
     """A robot's body for a stored state (after a restart): part boxes, and the held object's offset as it lies."""
     poses, world_T_grasp = body.pose(state.joints, state.base)
@@ -166,6 +157,8 @@ def resume(body: RobotBody, robot: TwinObject, state: RobotState, objects: Mappi
 def step(onto: Ontology, objects: Mapping[str, TwinObject], index: SpatialIndex, live: LiveHome, body: RobotBody,
          robot: TwinObject, current: RobotState, update: StateUpdate, now: float) -> Step:
     """Apply one validated state message to a robot: new state, part boxes, grasp or release, objects to set."""
+    from .tasks.effects import set_state  # the planner's rule for isPickedUp (tasks imports the world)
+
     new = update.applied_to(current, now)
     poses, world_T_grasp = body.pose(new.joints, new.base)
     parts = boxes(poses)
@@ -179,13 +172,13 @@ def step(onto: Ontology, objects: Mapping[str, TwinObject], index: SpatialIndex,
     held = new.held
     if held is not None and (not closed_now or held not in objects):
         if held in objects:
-            targets[held] = _with_state(onto, objects[held], isPickedUp=False)
+            targets[held] = set_state(onto, objects[held], isPickedUp=False)
         held, grasp_T_held = None, None
     elif held is None and closed_now and hand_closure(current.joints, body.robot) < CLOSED_AT:
         held = _grasped(onto, objects, index, robot.id, world_T_grasp)
         if held is not None:
             grasp_T_held = world_T_grasp.actInv(object_frame(objects[held].pose))
-            targets[held] = _with_state(onto, objects[held], isPickedUp=True)
+            targets[held] = set_state(onto, objects[held], isPickedUp=True)
     if held is not None and grasp_T_held is not None:
         o = targets.get(held, objects[held])
         targets[held] = o.with_(pose=planar_pose(world_T_grasp * grasp_T_held))
