@@ -8,9 +8,7 @@ event's seq, so a reconnecting client resumes after `Last-Event-ID`). Object his
 from __future__ import annotations
 
 import asyncio
-import json
-from collections.abc import AsyncIterator, Awaitable, Callable
-from typing import Any
+from collections.abc import AsyncIterator
 
 from fastapi import APIRouter, Depends, Path, Query, Request
 from fastapi.responses import Response, StreamingResponse
@@ -21,13 +19,12 @@ from semantic_twin.events import Event, Subscription
 from semantic_twin.times import parse_time
 from semantic_twin.world import World
 
-_ID = r"^[A-Za-z][A-Za-z0-9_\-]{0,127}$"
+from .auth import Auth
+from .errors import error_responses
+from .objects import ID_PATTERN, home_check, json_response
+
 KEEPALIVE_S = 15.0
 MAX_PAGE = 10_000
-
-
-def _json(data: Any) -> Response:
-    return Response(json.dumps(data, separators=(",", ":"), allow_nan=False), media_type="application/json")
 
 
 def sse_frame(event: Event) -> bytes:
@@ -35,21 +32,23 @@ def sse_frame(event: Event) -> bytes:
     return f"id: {event.seq}\nevent: change\ndata: {event.to_json()}\n\n".encode()
 
 
-def events_router(world: World, *, read: Callable[..., Awaitable[None]]) -> APIRouter:
+def events_router(world: World, auth: Auth, *, default_home: str) -> APIRouter:
     """The event page / stream and the object history routes over `world`."""
     router = APIRouter(tags=["events"])
-    home_p = Path(..., pattern=_ID, description="home id")
+    read = Depends(home_check(auth, "read", default_home))
+    home_p = Path(..., pattern=ID_PATTERN, description="home id")
+    reads = error_responses(400, 401, 403, 404, 421, 422, 429, 503)
 
-    @router.get("/homes/{home}/events", dependencies=[Depends(read)],
-                responses={200: {"content": {"text/event-stream": {}}}})
+    @router.get("/homes/{home}/events", dependencies=[read],
+                responses={200: {"content": {"text/event-stream": {}}}, **reads})
     async def events(request: Request, home: str = home_p,
                      after: int = Query(0, ge=0, description="only events with a larger seq"),
                      limit: int = Query(100, ge=1, le=MAX_PAGE, description="page size (JSON only)")) -> Response:
         """Committed events of the home in seq order: a page (JSON) or a live stream (text/event-stream)."""
         if "text/event-stream" not in request.headers.get("accept", ""):
             page = await run_in_threadpool(world.events, home, after=after, limit=limit)
-            return _json({"home": home, "events": [e.as_dict() for e in page],
-                          "last_seq": page[-1].seq if page else after})
+            return json_response({"home": home, "events": [e.as_dict() for e in page],
+                                  "last_seq": page[-1].seq if page else after})
         resume = request.headers.get("last-event-id", "").strip()
         start = int(resume) if resume.isdigit() else after
         loop = asyncio.get_running_loop()
@@ -59,8 +58,8 @@ def events_router(world: World, *, read: Callable[..., Awaitable[None]]) -> APIR
         return StreamingResponse(_stream(request, sub, wake), media_type="text/event-stream",
                                  headers={"Cache-Control": "no-cache", "X-Accel-Buffering": "no"})
 
-    @router.get("/homes/{home}/objects/{oid}/history", dependencies=[Depends(read)])
-    def history(home: str = home_p, oid: str = Path(..., pattern=_ID),
+    @router.get("/homes/{home}/objects/{oid}/history", dependencies=[read], responses=reads)
+    def history(home: str = home_p, oid: str = Path(..., pattern=ID_PATTERN),
                 t_from: str | None = Query(None, alias="from", description="RFC 3339 or epoch seconds"),
                 t_to: str | None = Query(None, alias="to", description="RFC 3339 or epoch seconds")) -> Response:
         """Every recorded version of an object between two times (null: removed then)."""
@@ -69,7 +68,7 @@ def events_router(world: World, *, read: Callable[..., Awaitable[None]]) -> APIR
         if t0 is not None and t1 is not None and t1 < t0:
             raise InvalidTimeError(f"to ({t_to}) is before from ({t_from})")
         versions = world.history(home, oid, t0, t1)
-        return _json({"home": home, "object": oid, "versions": [
+        return json_response({"home": home, "object": oid, "versions": [
             {"time": t, "seq": seq, "object": o.as_dict() if o is not None else None} for t, seq, o in versions]})
 
     return router

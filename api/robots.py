@@ -8,21 +8,20 @@ with one `{"error", "detail"}` message and the stream goes on.
 from __future__ import annotations
 
 import json
-from collections.abc import Awaitable, Callable
 from typing import Any
 
 from fastapi import APIRouter, Body, Depends, Path, Query, WebSocket, WebSocketDisconnect
 from fastapi.responses import Response
 from starlette.concurrency import run_in_threadpool
-from starlette.requests import HTTPConnection
 
 from semantic_twin.errors import TwinError
 from semantic_twin.times import parse_time
 from semantic_twin.world import World
 
-from .errors import error_body, status_of
-
-_ID = r"^[A-Za-z][A-Za-z0-9_\-]{0,127}$"
+from .auth import Auth
+from .errors import error_body, error_responses, status_of
+from .limits import json_body
+from .objects import ID_PATTERN, home_check, json_response
 STATE_SCHEMA: dict[str, Any] = {
     "type": "object", "additionalProperties": False,
     "properties": {
@@ -36,35 +35,32 @@ STATE_SCHEMA: dict[str, Any] = {
 }
 
 
-def _json(data: Any, status: int = 200) -> Response:
-    return Response(json.dumps(data, separators=(",", ":"), allow_nan=False), status_code=status,
-                    media_type="application/json")
-
-
-def robots_router(world: World, *, read: Callable[..., Awaitable[None]], write: Callable[..., Awaitable[None]],
-                  check_write: Callable[[HTTPConnection], None]) -> APIRouter:
-    """The robot-state routes over `world`; `check_write` vets a WebSocket handshake like a write request."""
+def robots_router(world: World, auth: Auth, *, default_home: str) -> APIRouter:
+    """The robot-state routes over `world`; the WebSocket handshake needs the write right like a PUT."""
     router = APIRouter(tags=["robots"])
-    home_p = Path(..., pattern=_ID, description="home id")
-    robot_p = Path(..., pattern=_ID, description="robot id (a Robot-class object of the home)")
+    read, write = Depends(home_check(auth, "read", default_home)), Depends(home_check(auth, "write", default_home))
+    home_p = Path(..., pattern=ID_PATTERN, description="home id")
+    robot_p = Path(..., pattern=ID_PATTERN, description="robot id (a Robot-class object of the home)")
 
-    @router.get("/homes/{home}/robots/{rid}/state", dependencies=[Depends(read)])
+    @router.get("/homes/{home}/robots/{rid}/state", dependencies=[read],
+                responses=error_responses(400, 401, 403, 404, 421, 422, 429, 503))
     def get_state(home: str = home_p, rid: str = robot_p,
                   at: str | None = Query(None, description="RFC 3339 or epoch seconds: the state then")) -> Response:
         """The robot's joints, base pose, time and held object (now, or `at` a past time)."""
-        return _json(world.robot_state(home, rid, at=parse_time(at, "at") if at is not None else None).as_dict())
+        return json_response(world.robot_state(home, rid, at=parse_time(at, "at") if at is not None else None).as_dict())
 
-    @router.put("/homes/{home}/robots/{rid}/state", dependencies=[Depends(write)],
+    @router.put("/homes/{home}/robots/{rid}/state", dependencies=[write, Depends(json_body)],
+                responses=error_responses(400, 401, 403, 404, 413, 415, 421, 422, 429, 503),
                 openapi_extra={"requestBody": {"content": {"application/json": {"schema": STATE_SCHEMA}}}})
     def put_state(body: Any = Body(...), home: str = home_p, rid: str = robot_p) -> Response:
         """Set some of the robot's joints, its base pose and the time; geometry and the held object follow."""
-        return _json(world.set_robot_state(home, rid, body).as_dict())
+        return json_response(world.set_robot_state(home, rid, body).as_dict())
 
     @router.websocket("/homes/{home}/robots/{rid}/state/ws")
     async def state_ws(websocket: WebSocket, home: str, rid: str) -> None:
         """A stream of state messages (telemetry); only refusals are answered."""
         try:
-            check_write(websocket)
+            auth.require(websocket, "write", home)  # type: ignore[arg-type]  # headers are all it reads
             await run_in_threadpool(world.robot_state, home, rid)
         except Exception as exc:  # noqa: BLE001 - the handshake is refused with the reason
             await websocket.accept()

@@ -296,23 +296,20 @@ def main() -> int:
     parser.add_argument("--json", type=Path, default=None)
     args = parser.parse_args()
     rows: list[dict[str, Any]] = []
-    parts = args.parts.split(",")
-    if "ws" in parts:
-        rows += bench_ws(args.seconds, args.subscribers)
-    if "put" in parts:
-        rows += bench_put(500)
-    if "moves" in parts:
-        rows += bench_moves(args.objects, 2000)
-    if "at" in parts:
-        rows += bench_at(args.objects, args.events, 50)
-    print(f"| part | metric | value | unit | target | beside it |\n|---|---|---|---|---|---|")
-    for r in rows:
-        v = r["value"]
-        shown = f"{v:,.0f}" if abs(v) >= 100 else f"{v:.2f}"
-        print(f"| {r['part']} | {r['metric']} | {shown} | {r['unit']} | {r['target']} | {r['replaces']} |")
-    if args.json is not None:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps({"argv": sys.argv, "cpu_count": os.cpu_count(), "rows": rows}, indent=2))
+    runs = {"ws": lambda: bench_ws(args.seconds, args.subscribers), "put": lambda: bench_put(500),
+            "moves": lambda: bench_moves(args.objects, 2000), "at": lambda: bench_at(args.objects, args.events, 50)}
+    print("| part | metric | value | unit | target | beside it |\n|---|---|---|---|---|---|", flush=True)
+    for part in args.parts.split(","):
+        for r in runs[part]():  # each part's rows as soon as it is done
+            rows.append(r)
+            v = r["value"]
+            shown = f"{v:,.0f}" if abs(v) >= 100 else f"{v:.2f}"
+            print(f"| {r['part']} | {r['metric']} | {shown} | {r['unit']} | {r['target']} | {r['replaces']} |",
+                  flush=True)
+        if args.json is not None:
+            args.json.parent.mkdir(parents=True, exist_ok=True)
+            args.json.write_text(json.dumps({"argv": sys.argv, "cpu_count": os.cpu_count(),
+                                             "load_average": os.getloadavg(), "rows": rows}, indent=2))
     return 0
 
 

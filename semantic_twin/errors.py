@@ -69,3 +69,11 @@ class QueryTimeoutError(TwinError):
 
 class StoreError(TwinError):
     """The backing triple store failed (e.g. the remote SPARQL server is unreachable)."""
+
+
+class WriteConflictError(StoreError):
+    """Another writer changed the graph between reading it and writing to it; nothing was written."""
+
+
+class AddressInUseError(TwinError):
+    """The host and port a server was asked to listen on are taken or cannot be bound."""

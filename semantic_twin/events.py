@@ -112,16 +112,18 @@ def read_counter(values: Callable[[str, str, str], list[str]], home: str) -> tup
     return max(int(v) for v in seqs), max((float(v) for v in times), default=0.0)
 
 
-def decode_stored(quads: Iterable[ox.Quad]) -> tuple[list[Event], dict[str, RobotState]]:
+def decode_stored(quads: Iterable[ox.Quad | ox.Triple]) -> tuple[list[Event], dict[str, RobotState]]:
     """A home's events graph as (stored events in seq order, latest robot states)."""
     events: list[Event] = []
     robots: dict[str, RobotState] = {}
     for q in quads:
-        p = q.predicate.value
+        p, value = q.predicate.value, q.object
+        if not isinstance(value, ox.Literal):
+            continue
         if p == EVENT:
-            events.append(Event.from_dict(json.loads(q.object.value)))
+            events.append(Event.from_dict(json.loads(value.value)))
         elif p == ROBOT_STATE:
-            state = RobotState.from_dict(json.loads(q.object.value))
+            state = RobotState.from_dict(json.loads(value.value))
             robots[state.robot] = state
     events.sort(key=lambda e: e.seq)
     return events, robots

@@ -38,8 +38,8 @@ class History:
             self.start = event.time
         self.end = event.time
         for oid, o in event.objects.items():
-            if o is not None and (oid not in self._versions or self._versions[oid][-1] is None
-                                  or self._versions[oid][-1].types != o.types):
+            last = self._versions[oid][-1] if oid in self._versions else None
+            if o is not None and (last is None or last.types != o.types):
                 for t in o.types:
                     self._ever_typed.setdefault(t, set()).add(oid)
             self._times.setdefault(oid, []).append(event.time)

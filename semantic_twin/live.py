@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import pinocchio as pin
 
@@ -23,19 +23,18 @@ from .history import History
 from .objects import Pose, Size, TwinObject
 from .ontology import Ontology
 from .relations import NEAR_M, Box, SpatialIndex
+from .robot_parts import RobotParts
 from .robot_body import CLOSED_AT, RobotBody, grasp_point_in, hand_closure, object_frame, planar_pose
 from .robot_state import JointTable, RobotState, StateUpdate
 
 ROBOT_CLASS = "Robot"
-PART_SEP = "/"  # part keys are "<robot>/<part>": ids cannot contain "/", so a key never names an object
 
 
 @dataclass
 class RobotLive:
-    """One robot's live state and where its body is."""
+    """One robot's live state, the held object's offset from the grasp frame, and when it was last sampled."""
 
     state: RobotState
-    parts: dict[str, Box] = field(default_factory=dict)
     grasp_T_held: pin.SE3 | None = None
     last_sample: float = -math.inf  # time of the last state stored as a history sample
 
@@ -53,12 +52,11 @@ class Step:
 
 
 class LiveHome:
-    """Per home: the robots' live states and part boxes, the event hub and the history (both loaded on first use)."""
+    """Per home: the robots' live states, the event hub and the history (loaded on first use)."""
 
     def __init__(self, counter: tuple[int, float] | None = None,
                  stored_robots: Mapping[str, RobotState] | None = None) -> None:
         self.robots: dict[str, RobotLive] = {}
-        self.parts = SpatialIndex()
         self.counter = counter  # (last seq, last event time) as stored; None before the first event
         self.stored_robots: dict[str, RobotState] = dict(stored_robots or {})
         self.hub = EventHub()
@@ -69,63 +67,41 @@ class LiveHome:
         live = self.robots.get(rid)
         return live.state if live is not None else self.stored_robots.get(rid)
 
-    def flips(self, rid: str, candidates: frozenset[str], objects: Mapping[str, TwinObject],
-              index: SpatialIndex) -> set[str]:
-        """The candidates whose nearness to the robot's parts differs from what their relations say."""
-        out = set()
-        live = self.robots[rid]
-        robot = objects.get(rid)
-        base = Box(robot.pose, robot.size) if robot is not None else None
-        for oid in candidates:
-            o = objects.get(oid)
-            if o is None or oid == rid or oid == live.state.held:
-                continue
-            box = index.box(oid)
-            now = any(b.gap(box) <= NEAR_M for b in live.parts.values())
-            if now and rid not in o.relations.near:
-                out.add(oid)
-            elif not now and rid in o.relations.near and not (base is not None and base.gap(box) <= NEAR_M):
-                out.add(oid)
-        return out
-
-    def near_robots(self, box: Box, exclude: str | None = None) -> set[str]:
-        """Robots with some part within NEAR_M of `box`."""
-        out: set[str] = set()
-        for key in self.parts.around(box):
-            rid = key.split(PART_SEP, 1)[0]
-            if rid != exclude and rid not in out and self.parts.box(key).gap(box) <= NEAR_M:
-                out.add(rid)
-        return out
-
-    def near_parts(self, rid: str, index: SpatialIndex) -> dict[str, list[str]]:
-        """For each part of a robot, the objects within NEAR_M of it (the robot itself excluded)."""
-        live = self.robots.get(rid)
-        out: dict[str, list[str]] = {}
-        for part, box in (live.parts if live else {}).items():
-            out[part] = sorted(oid for oid in index.around(box) if oid != rid and index.box(oid).gap(box) <= NEAR_M)
-        return out
-
-    def install(self, step: Step) -> RobotLive | None:
-        """Make a step's body and state current; returns what it replaced (for `restore`)."""
+    def install(self, step: Step, parts: RobotParts) -> tuple[RobotLive | None, dict[str, Box]]:
+        """Make a step's state and body current; returns what they replaced (for `restore`)."""
         before = self.robots.get(step.robot)
-        for part in (before.parts if before else {}):
-            self.parts.remove(f"{step.robot}{PART_SEP}{part}")
-        for part, box in step.parts.items():
-            self.parts.put(f"{step.robot}{PART_SEP}{part}", box)
-        self.robots[step.robot] = RobotLive(step.state, step.parts, step.grasp_T_held,
+        self.robots[step.robot] = RobotLive(step.state, step.grasp_T_held,
                                             before.last_sample if before else -math.inf)
-        return before
+        return before, parts.place(step.robot, step.parts)
 
-    def restore(self, rid: str, before: RobotLive | None) -> None:
+    def restore(self, rid: str, undo: tuple[RobotLive | None, dict[str, Box]], parts: RobotParts) -> None:
         """Undo `install` (the write it belonged to was refused)."""
-        for part in self.robots[rid].parts:
-            self.parts.remove(f"{rid}{PART_SEP}{part}")
+        before, boxes = undo
+        parts.place(rid, boxes)
         if before is None:
-            self.robots.pop(rid)
-            return
-        for part, box in before.parts.items():
-            self.parts.put(f"{rid}{PART_SEP}{part}", box)
-        self.robots[rid] = before
+            self.robots.pop(rid, None)
+        else:
+            self.robots[rid] = before
+
+
+def flips(rid: str, candidates: frozenset[str], objects: Mapping[str, TwinObject], index: SpatialIndex,
+          parts: RobotParts, held: str | None) -> set[str]:
+    """The candidates whose nearness to the robot (its posed parts or its base box) differs from their relations."""
+    out = set()
+    robot = objects.get(rid)
+    base = Box(robot.pose, robot.size) if robot is not None else None
+    mine = parts.by_robot.get(rid, {}).values()
+    for oid in candidates:
+        o = objects.get(oid)
+        if o is None or oid == rid or oid == held:
+            continue
+        box = index.box(oid)
+        now = any(b.gap(box) <= NEAR_M for b in mine)
+        if now and rid not in o.relations.near:
+            out.add(oid)
+        elif not now and rid in o.relations.near and not (base is not None and base.gap(box) <= NEAR_M):
+            out.add(oid)
+    return out
 
 
 def check_robot(onto: Ontology, objects: Mapping[str, TwinObject], home: str, rid: str) -> TwinObject:
@@ -154,8 +130,8 @@ def resume(body: RobotBody, robot: TwinObject, state: RobotState, objects: Mappi
     return Step(robot.id, state, boxes(poses), offset, {}, frozenset())
 
 
-def step(onto: Ontology, objects: Mapping[str, TwinObject], index: SpatialIndex, live: LiveHome, body: RobotBody,
-         robot: TwinObject, current: RobotState, update: StateUpdate, now: float) -> Step:
+def step(onto: Ontology, objects: Mapping[str, TwinObject], index: SpatialIndex, live: LiveHome, parts_now: RobotParts,
+         body: RobotBody, robot: TwinObject, current: RobotState, update: StateUpdate, now: float) -> Step:
     """Apply one validated state message to a robot: new state, part boxes, grasp or release, objects to set."""
     from .tasks.effects import set_state  # the planner's rule for isPickedUp (tasks imports the world)
 
@@ -183,7 +159,7 @@ def step(onto: Ontology, objects: Mapping[str, TwinObject], index: SpatialIndex,
         o = targets.get(held, objects[held])
         targets[held] = o.with_(pose=planar_pose(world_T_grasp * grasp_T_held))
     touched: set[str] = set()
-    for box in [*parts.values(), *(rl.parts.values() if rl else ())]:
+    for box in [*parts.values(), *parts_now.by_robot.get(robot.id, {}).values()]:
         touched |= index.around(box)
     touched.add(robot.id)
     state = RobotState(new.robot, new.time, new.joints, new.base, held)

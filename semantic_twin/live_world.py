@@ -21,10 +21,9 @@ from .errors import InvalidTimeError, UnknownObjectError
 from .events import (EVENT, ROBOT_STATE, Event, Subscription, decode_stored, event_iri, events_graph,
                      read_counter)
 from .history import History, compact
-from .live import LiveHome, check_robot, initial_state, resume, step
+from .live import LiveHome, check_robot, flips, initial_state, resume, step
 from .objects import TwinObject
 from .robot_state import JointTable, RobotState, parse_message
-from .store import EmbeddedStore
 
 DEFAULT_ROBOT_HISTORY_HZ = 10.0
 # A sample is due a little before a full period has passed, so a source at exactly the history rate
@@ -37,13 +36,13 @@ class RobotKit:
     """The robot model shared by every home's robots (TIAGo), loaded on first use."""
 
     @cached_property
-    def model(self):  # type: ignore[no-untyped-def]
+    def model(self):  # noqa: ANN201 - a TiagoModel, imported late (Pinocchio loads in ~1 s)
         from kinematics.robot import TiagoModel
 
         return TiagoModel()
 
     @cached_property
-    def body(self):  # type: ignore[no-untyped-def]
+    def body(self):  # noqa: ANN201 - a RobotBody
         from .robot_body import RobotBody
 
         return RobotBody(self.model)
@@ -70,29 +69,30 @@ class LiveTwin:
         """The home's live side, created from the store (counter, robot states and bodies) on first use."""
         live = self._live.get(st.id)
         if live is not None:
+            if live.robots and not len(st.parts):  # the image was reloaded: pose the robots in it again
+                self._pose_robots(st, live)
             return live
         counter = read_counter(self.store.values, st.id)
         g = events_graph(st.id)
         rows = self.store.query(f"SELECT ?v WHERE {{ GRAPH <{g}> {{ ?s <{ROBOT_STATE}> ?v }} }}")
         robots = {s.robot: s for s in (RobotState.from_dict(json.loads(r["v"].value)) for r in rows)}
         live = LiveHome(counter, robots)
-        for rid, state in robots.items():
-            if rid in st.objects:
-                live.install(resume(self._kit.body, st.objects[rid], state, st.objects))
         self._live[st.id] = live
+        self._pose_robots(st, live)
         return live
+
+    def _pose_robots(self, st: Any, live: LiveHome) -> None:
+        """Pose the robots' parts in a (re)loaded image from their last states."""
+        for rid in sorted(set(live.robots) | set(live.stored_robots)):
+            state = live.state_of(rid)
+            if rid in st.objects and state is not None:
+                live.install(resume(self._kit.body, st.objects[rid], state, st.objects), st.parts)
 
     def _log(self, st: Any) -> LiveHome:
         """The home's live side with its stored events and history loaded."""
         live = self._live_home(st)
         if live.hub.events is None:
-            g = events_graph(st.id)
-            if isinstance(self.store, EmbeddedStore):
-                quads = self.store.quads(g)
-            else:
-                quads = [ox.Quad(t.subject, t.predicate, t.object, ox.NamedNode(g)) for t in self.store.query(
-                    f"CONSTRUCT {{ ?s <{EVENT}> ?o }} WHERE {{ GRAPH <{g}> {{ ?s <{EVENT}> ?o }} }}")]
-            events, _ = decode_stored(q for q in quads if q.predicate.value == EVENT)
+            events, _ = decode_stored(t for t in self.store.triples(events_graph(st.id)) if t.predicate.value == EVENT)
             live.hub.load(events)
             live.history = History(events)
         return live
@@ -119,19 +119,20 @@ class LiveTwin:
             live = self._live_home(st)
             obj = check_robot(self.ontology, st.objects, home, robot)
             current = live.state_of(robot) or initial_state(obj, kit.table)
-            s = step(self.ontology, st.objects, st.index, live, kit.body, obj, current, update, _time.time())
-            before = live.install(s)
+            s = step(self.ontology, st.objects, st.index, live, st.parts, kit.body, obj, current, update, _time.time())
+            undo = live.install(s, st.parts)
             try:
-                targets = {oid: st.objects[oid] for oid in live.flips(robot, s.touched, st.objects, st.index)}
+                targets = {oid: st.objects[oid] for oid in flips(robot, s.touched, st.objects, st.index, st.parts,
+                                                                 s.state.held)}
                 if targets:
                     targets[robot] = obj
                 targets.update(s.targets)
                 hz = self.robot_history_hz
-                last = before.last_sample if before is not None else -math.inf
+                last = undo[0].last_sample if undo[0] is not None else -math.inf
                 due = s.state.held != current.held or hz <= 0 or s.state.time - last >= SAMPLE_SLACK / hz
                 self._apply(st, targets, source="robot", robots={robot: s.state}, sample=due)
             except BaseException:
-                live.restore(robot, before)
+                live.restore(robot, undo, st.parts)
                 raise
             return s.state
 
@@ -147,7 +148,8 @@ class LiveTwin:
         """For each part of the robot (hand, arm_1…arm_7, torso, head, base), the objects near it now."""
         st = self._home(home)
         check_robot(self.ontology, st.objects, home, robot)
-        return self._live_home(st).near_parts(robot, st.index)
+        self._live_home(st)
+        return st.parts.near_parts(robot, st.index, st.objects)
 
     # --- events ----------------------------------------------------------------------------------
     def events(self, home: str, *, after: int = 0, limit: int | None = None,
@@ -188,7 +190,7 @@ class LiveTwin:
             live = self._log(st)
             history: History = live.history  # type: ignore[assignment]
             objects = history.objects_at(t)
-        return WorldAt(self, st, objects, t, history, self._kit)
+        return WorldAt(self, st, objects, t, history, self._kit)  # type: ignore[arg-type]  # self is a World
 
     def compact(self, home: str, *, before: float, hz: float | None = None) -> tuple[int, int]:
         """Thin stored robot samples older than `before` to `hz` (default robot_history_hz); (kept, dropped).

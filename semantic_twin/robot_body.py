@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import threading
 from collections.abc import Mapping
+from typing import TypeVar
 
 import numpy as np
 import pinocchio as pin
@@ -18,6 +19,9 @@ from .objects import Pose, Size
 HAND_ACTUATED = ("hand_index_joint", "hand_mrl_joint", "hand_thumb_joint")
 CLOSED_AT = 0.5  # mean closure (0 open .. 1 fully closed) from which the hand counts as grasping
 GRASP_TOL_M = 0.03  # the grasp point may lie this far outside an object's box and still take hold of it
+
+
+T = TypeVar("T")
 
 
 def part_of(geometry: str, joint: str) -> str:
@@ -99,7 +103,7 @@ class RobotBody:
         return boxes, world_T_base * base_T_grasp
 
 
-def _trusted(cls, **values: float):  # type: ignore[no-untyped-def]
+def _trusted(cls: type[T], **values: float) -> T:
     """A frozen value built without its validation (for values computed, not received)."""
     obj = object.__new__(cls)
     obj.__dict__.update(values)

@@ -7,7 +7,7 @@ from typing import Any
 
 from .errors import TwinError, UnknownHomeError
 from .history import History, ObjectsAt
-from .image import HomeState
+from .world.image import HomeState
 from .live import check_robot, initial_state
 from .robot_state import RobotState
 from .world import World

@@ -19,7 +19,7 @@ from semantic_twin.client import TwinClient
 from semantic_twin.events import Event
 from semantic_twin.grasp_drive import grasp_messages, standing_pose
 from semantic_twin.ontology import Ontology
-from semantic_twin.replay import replay
+from semantic_twin.viz.replay import replay
 from semantic_twin.store import EmbeddedStore
 from semantic_twin.world import World
 
@@ -63,7 +63,7 @@ def test_a_grasp_driven_over_the_websocket_streams_every_step_and_replays(served
     stop = threading.Event()
     follow(TwinClient(url), start, streamed, stop)
     msgs = grasp_messages(world, H, "cup", standing_pose(world, H, "cup", "tiago"), support="table2",
-                          t0=time.time() + 1.0)
+                          t0=time.time() + 1000.0)
     with client.state_stream(H, "tiago") as ws:
         for m in msgs[:-1]:
             ws.send(m)

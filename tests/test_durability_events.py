@@ -19,7 +19,7 @@ CHILD = textwrap.dedent("""
     world = World.open(Path(sys.argv[1]), robot_history_hz=float(sys.argv[2]))
     world.load_bundled_scene("paper_lab")
     print("ready", flush=True)
-    t0, i = time.time() + 1.0, 0
+    t0, i = time.time() + 1000.0, 0  # the robot clock runs ahead of every server-clock event
     while True:
         if i % 5 == 0:
             world.move("paper_lab", "apple", {"x": 2.9 + 0.0001 * i, "y": -3.3, "z": 0.75})

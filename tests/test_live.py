@@ -30,7 +30,7 @@ def drive(world: World, t0: float) -> list[dict]:
 
 
 def test_a_grasp_by_state_messages_alone(lab: World) -> None:
-    t0 = time.time() + 1.0
+    t0 = time.time() + 1000.0
     msgs = drive(lab, t0)
     cup_before = lab.get(H, "cup")
     sub = lab.subscribe(H, after=lab.events(H)[-1].seq)
@@ -111,7 +111,7 @@ def test_every_write_path_appends_one_event_in_order(lab: World) -> None:
 def test_history_and_robot_state_survive_a_restart(tmp_path: Path, ontology: Ontology) -> None:
     w = World(EmbeddedStore(tmp_path / "store"), ontology)
     w.load_bundled_scene(H)
-    t0 = time.time() + 1.0
+    t0 = time.time() + 1000.0
     msgs = drive(w, t0)
     for m in msgs:
         w.set_robot_state(H, "tiago", m)
@@ -134,7 +134,7 @@ def test_history_and_robot_state_survive_a_restart(tmp_path: Path, ontology: Ont
 def test_telemetry_is_sampled_into_history_and_compaction_keeps_object_changes(ontology: Ontology) -> None:
     w = World(EmbeddedStore(None), ontology, robot_history_hz=10.0)
     w.load_bundled_scene(H)
-    t0 = time.time() + 1.0
+    t0 = time.time() + 1000.0
     sub = w.subscribe(H)
     for k in range(100):  # 1 s of 100 Hz head motion
         w.set_robot_state(H, "tiago", {"time": t0 + k / 100, "joints": {"head_2_joint": 0.3 * math.sin(k / 10)}})
@@ -173,7 +173,7 @@ def test_the_replay_command_writes_a_recording_that_verifies(tmp_path: Path, ont
     data = tmp_path / "data"
     w = World.open(data, ontology=ontology)
     w.load_bundled_scene(H)
-    t0 = time.time() + 1.0
+    t0 = time.time() + 1000.0
     msgs = drive(w, t0)
     for m in msgs:
         w.set_robot_state(H, "tiago", m)
@@ -209,7 +209,7 @@ def test_feasibility_seeds_its_grasp_from_the_live_arm(lab: World) -> None:
     planner = Planner(lab, reach=SeenReach())
     assert planner.feasibility(H, "pick", "cup").feasible
     assert SeenReach.seen[-1] is None  # no state message yet: the neutral seed
-    t0 = time.time() + 1.0
+    t0 = time.time() + 1000.0
     for m in drive(lab, t0)[:-2]:  # the arm at the grasp, the hand still open
         lab.set_robot_state(H, "tiago", m)
     live = np.array([lab.robot_state(H, "tiago").joints[n] for n in planner.reach.robot.joint_names])

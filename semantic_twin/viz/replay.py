@@ -1,7 +1,7 @@
 """A home's recorded history as a Rerun recording on the wall-clock timeline: objects, the robot, the events.
 
-The three layers are logged by the same code as the live view (`viz.scene.SceneLog` for objects,
-`viz.robot.RobotView` for TIAGo posed by FK); joint positions go to `/physical/joints/<joint>` and
+The three layers are logged by the same code as the live view (`scene.SceneLog` for objects,
+`robot.RobotView` for TIAGo posed by FK); joint positions go to `/physical/joints/<joint>` and
 each event to `/semantic/events` as a text log.
 """
 
@@ -12,11 +12,11 @@ from pathlib import Path
 
 import rerun as rr
 
-from .errors import InvalidTimeError
-from .events import Event
-from .viz import paths
-from .viz.household import is_robot
-from .viz.scene import SceneLog
+from ..errors import InvalidTimeError
+from ..events import Event
+from . import paths
+from .household import is_robot
+from .scene import SceneLog
 
 WALL_CLOCK = "wall_clock"
 EVENTS_ENTITY = f"{paths.SEMANTIC}/events"
@@ -47,8 +47,8 @@ def replay(world, home: str, out: Path, *, start: float | None = None, end: floa
     """Write `home`'s history between `start` and `end` (epoch s; default: all of it) to the .rrd file `out`."""
     from kinematics.robot import TiagoModel
 
-    from .robot_body import RobotBody
-    from .viz.robot import RobotView
+    from ..robot_body import RobotBody
+    from .robot import RobotView
 
     events = world.events(home)
     if not events:
