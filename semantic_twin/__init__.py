@@ -33,7 +33,8 @@ _EXPORTS = {
     "UnknownHomeError": "errors", "UnknownObjectError": "errors", "DuplicateHomeError": "errors",
     "DuplicateObjectError": "errors", "SceneError": "errors", "StoreError": "errors",
     "WriteConflictError": "errors", "QueryTimeoutError": "errors", "OntologyError": "errors",
-    "UnsafeInputError": "errors",
+    "UnsafeInputError": "errors", "InvalidRobotStateError": "errors", "InvalidTimeError": "errors",
+    "RobotState": "robot_state", "Event": "events", "Subscription": "events",
 }
 
 __all__ = sorted(_EXPORTS) + ["__version__"]

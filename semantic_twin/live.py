@@ -23,7 +23,7 @@ from .history import History
 from .objects import Pose, Size, TwinObject
 from .ontology import Ontology
 from .relations import NEAR_M, Box, SpatialIndex
-from .robot_parts import RobotParts
+from .robot_parts import RobotParts, enclosing
 from .robot_body import CLOSED_AT, RobotBody, grasp_point_in, hand_closure, object_frame, planar_pose
 from .robot_state import JointTable, RobotState, StateUpdate
 
@@ -90,13 +90,12 @@ def flips(rid: str, candidates: frozenset[str], objects: Mapping[str, TwinObject
     out = set()
     robot = objects.get(rid)
     base = Box(robot.pose, robot.size) if robot is not None else None
-    mine = parts.by_robot.get(rid, {}).values()
     for oid in candidates:
         o = objects.get(oid)
         if o is None or oid == rid or oid == held:
             continue
         box = index.box(oid)
-        now = any(b.gap(box) <= NEAR_M for b in mine)
+        now = parts.near(rid, box)
         if now and rid not in o.relations.near:
             out.add(oid)
         elif not now and rid in o.relations.near and not (base is not None and base.gap(box) <= NEAR_M):
@@ -158,9 +157,10 @@ def step(onto: Ontology, objects: Mapping[str, TwinObject], index: SpatialIndex,
     if held is not None and grasp_T_held is not None:
         o = targets.get(held, objects[held])
         targets[held] = o.with_(pose=planar_pose(world_T_grasp * grasp_T_held))
-    touched: set[str] = set()
-    for box in [*parts.values(), *parts_now.by_robot.get(robot.id, {}).values()]:
-        touched |= index.around(box)
+    touched = index.around(enclosing(parts.values()))
+    before = parts_now.around(robot.id)
+    if before is not None:
+        touched |= index.around(before)
     touched.add(robot.id)
     state = RobotState(new.robot, new.time, new.joints, new.base, held)
     return Step(robot.id, state, parts, grasp_T_held, targets, frozenset(touched))

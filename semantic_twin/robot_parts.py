@@ -2,46 +2,61 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 
-from .objects import TwinObject
+from .objects import Pose, Size, TwinObject
 from .relations import NEAR_M, Box, SpatialIndex
-
-PART_SEP = "/"  # part keys are "<robot>/<part>": ids cannot contain "/", so a key never names an object
 
 
 class RobotParts:
-    """The live robots' part boxes in one home: a spatial index of their own, keyed "<robot>/<part>"."""
+    """Each live robot's part boxes and the box around them all (robots are few: no grid of their own)."""
 
     def __init__(self) -> None:
-        self.index = SpatialIndex()
         self.by_robot: dict[str, dict[str, Box]] = {}
+        self._around: dict[str, Box] = {}  # per robot, the world-aligned box holding every part
 
     def __len__(self) -> int:
-        return len(self.index)
+        return len(self.by_robot)
 
     def place(self, rid: str, parts: Mapping[str, Box]) -> dict[str, Box]:
         """Pose a robot's parts (empty: remove them); returns the boxes they replace."""
         before = self.by_robot.pop(rid, {})
-        for part in before:
-            self.index.remove(f"{rid}{PART_SEP}{part}")
+        self._around.pop(rid, None)
         if parts:
             self.by_robot[rid] = dict(parts)
-            for part, box in parts.items():
-                self.index.put(f"{rid}{PART_SEP}{part}", box)
+            self._around[rid] = enclosing(parts.values())
         return before
+
+    def around(self, rid: str) -> Box | None:
+        """The box holding every part of the robot (None: not posed)."""
+        return self._around.get(rid)
+
+    def near(self, rid: str, box: Box) -> bool:
+        """Whether some part of the robot is within NEAR_M of `box`."""
+        around = self._around.get(rid)
+        if around is None or around.gap(box) > NEAR_M:
+            return False
+        return any(p.gap(box) <= NEAR_M for p in self.by_robot[rid].values())
 
     def near_robots(self, box: Box, exclude: str | None = None) -> set[str]:
         """Robots with some part within NEAR_M of `box`."""
-        out: set[str] = set()
-        for key in self.index.around(box):
-            rid = key.split(PART_SEP, 1)[0]
-            if rid != exclude and rid not in out and self.index.box(key).gap(box) <= NEAR_M:
-                out.add(rid)
-        return out
+        return {rid for rid in self.by_robot if rid != exclude and self.near(rid, box)}
 
     def near_parts(self, rid: str, index: SpatialIndex, objects: Mapping[str, TwinObject]) -> dict[str, list[str]]:
         """For each part of a robot, the objects of `index` within NEAR_M of it (the robot itself excluded)."""
-        return {part: sorted(oid for oid in index.around(box) if oid != rid and oid in objects
-                             and index.box(oid).gap(box) <= NEAR_M)
-                for part, box in self.by_robot.get(rid, {}).items()}
+        around = self._around.get(rid)
+        if around is None:
+            return {}
+        close = [oid for oid in index.around(around) if oid != rid and oid in objects
+                 and around.gap(index.box(oid)) <= NEAR_M]
+        return {part: sorted(oid for oid in close if index.box(oid).gap(box) <= NEAR_M)
+                for part, box in self.by_robot[rid].items()}
+
+
+def enclosing(boxes: Iterable[Box]) -> Box:
+    """The world-aligned box holding every box given."""
+    bs = list(boxes)
+    x0, y0 = min(b.lo[0] for b in bs), min(b.lo[1] for b in bs)
+    x1, y1 = max(b.hi[0] for b in bs), max(b.hi[1] for b in bs)
+    z0, z1 = min(b.z0 for b in bs), max(b.z1 for b in bs)
+    return Box(Pose((x0 + x1) / 2, (y0 + y1) / 2, z0), Size(x1 - x0, y1 - y0, z1 - z0))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import math
 import subprocess
 import sys
@@ -156,3 +157,86 @@ def test_the_event_page_and_sse_resume(served: tuple[str, World]) -> None:
         versions = http.get(f"/homes/{H}/objects/apple/history", params={"from": world.events(H)[2].time}).json()
         assert [v["object"]["pose"]["x"] for v in versions["versions"]] == [3.1, 3.2]
         assert http.get(f"/homes/{H}/objects/apple/history", params={"from": 10, "to": 5}).status_code == 422
+
+
+class CuttableProxy:
+    """A TCP relay on 127.0.0.1 whose open connections can be cut (a dropped network path)."""
+
+    def __init__(self, target_port: int) -> None:
+        import socket
+
+        self.target_port = target_port
+        self.listener = socket.socket()
+        self.listener.bind(("127.0.0.1", 0))
+        self.listener.listen()
+        self.port = self.listener.getsockname()[1]
+        self.open: list = []
+        self.accepted = 0
+        threading.Thread(target=self._accept, daemon=True).start()
+
+    def _accept(self) -> None:
+        import socket
+
+        while True:
+            try:
+                client, _ = self.listener.accept()
+            except OSError:
+                return
+            try:
+                upstream = socket.create_connection(("127.0.0.1", self.target_port))
+            except OSError:  # the server is gone (the test is over)
+                client.close()
+                continue
+            self.open += [client, upstream]
+            self.accepted += 1
+            for a, b in ((client, upstream), (upstream, client)):
+                threading.Thread(target=self._pipe, args=(a, b), daemon=True).start()
+
+    @staticmethod
+    def _pipe(a, b) -> None:  # type: ignore[no-untyped-def]
+        try:
+            while data := a.recv(65536):
+                b.sendall(data)
+        except OSError:
+            pass
+        finally:
+            for s in (a, b):
+                with contextlib.suppress(OSError):
+                    s.close()
+
+    def cut(self) -> None:
+        import socket
+
+        for s in self.open:
+            with contextlib.suppress(OSError):
+                s.shutdown(socket.SHUT_RDWR)
+                s.close()
+        self.open = []
+
+    def close(self) -> None:
+        self.cut()
+        self.listener.close()
+
+
+def test_the_client_follows_the_stream_across_a_dropped_connection(served: tuple[str, World]) -> None:
+    url, world = served
+    proxy = CuttableProxy(int(url.rsplit(":", 1)[1]))
+    try:
+        got: list[Event] = []
+        stop = threading.Event()
+        start = world.events(H)[-1].seq
+        follow(TwinClient(f"http://127.0.0.1:{proxy.port}"), start, got, stop)
+        wait_for(lambda: proxy.accepted == 1)
+        for x in (3.0, 3.1):
+            world.move(H, "apple", {"x": x, "y": -3.3, "z": 0.75})
+        wait_for(lambda: len(got) == 2)
+        proxy.cut()  # the path drops; meanwhile the twin moves on
+        for x in (3.2, 3.3):
+            world.move(H, "apple", {"x": x, "y": -3.3, "z": 0.75})
+        wait_for(lambda: len(got) == 4)
+        stop.set()
+        assert proxy.accepted >= 2  # it reconnected
+        assert [e.seq for e in got] == list(range(start + 1, start + 5))  # resumed after the last one: no gap, no repeat
+        assert [e.objects["apple"].pose.x for e in got] == [3.0, 3.1, 3.2, 3.3]
+    finally:
+        proxy.close()

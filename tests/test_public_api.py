@@ -16,6 +16,7 @@ EXPECTED = {
     "TwinError", "InvalidIdError", "InvalidGeometryError", "InvalidQueryError", "InvalidStateError",
     "UnknownClassError", "UnknownHomeError", "UnknownObjectError", "DuplicateHomeError", "DuplicateObjectError",
     "SceneError", "StoreError", "WriteConflictError", "QueryTimeoutError", "OntologyError", "UnsafeInputError",
+    "InvalidRobotStateError", "InvalidTimeError", "RobotState", "Event", "Subscription",
     "__version__",
 }
 

@@ -33,6 +33,19 @@ def with_robot_parts(state: HomeState, oid: str, box: Box, rel: Relations) -> Re
     return rel if near == set(rel.near) else Relations(rel.on_top_of, rel.inside, tuple(sorted(near)))
 
 
+def _robot_nearness(state: HomeState, oid: str, box: Box, near: set[str], targets: Mapping[str, object]) -> None:
+    """Add to `near` what the robots' parts imply between `oid` and the changed objects (in place)."""
+    if not len(state.parts):
+        return
+    for t in targets:
+        if t in state.parts.by_robot and t != oid and state.parts.near(t, box):
+            near.add(t)  # a changed robot whose parts are near this object
+    if oid in state.parts.by_robot:
+        for t in targets:
+            if t != oid and t in state.objects and state.parts.near(oid, state.index.box(t)):
+                near.add(t)  # a changed object near this robot's parts
+
+
 def derive(onto: Ontology, state: HomeState, o: TwinObject, thermal: bool = True,
            agents: Agents | None = None) -> TwinObject:
     """`o` with its relations (from the home's spatial index and robot parts) and, if `thermal`, its thermal links."""
@@ -111,7 +124,10 @@ def neighbour_relations(onto: Ontology, state: HomeState, o: TwinObject,
                 other = state.index.box(oid)
                 if not holds(box, other) and box.gap(other) <= NEAR_M:
                     near.add(oid)
-        return with_robot_parts(state, o.id, box, Relations(rel.on_top_of, rel.inside, tuple(sorted(near))))
+        # Nearness to the robots' parts changes only with a changed robot or object (a robot's own
+        # motion re-derives what it flips near or away from: live_world.set_robot_state).
+        _robot_nearness(state, o.id, box, near, targets)
+        return Relations(rel.on_top_of, rel.inside, tuple(sorted(near)))
     return with_robot_parts(state, o.id, box, relations_of(o.id, box, state.index, is_receptacle(onto, state)))
 
 
