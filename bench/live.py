@@ -10,8 +10,8 @@ Parts:
          beside it: the same change seen by polling GET /objects/cup every 100 ms.
   put    PUT …/state then GET …/state until it shows the new time; beside it: PATCH /objects then GET.
   moves  durable world.move on a 10k-object home (on disk), each appending its event in the same update.
-  at     a 10k-object home with 100k events of history: World.at(home, t).objects(affordance=Heatable)
-         at random times; beside it: the same query on the live twin.
+  at     a 10k-object home with 100k events of history: World.at(home, t).objects(affordance=Pickable)
+         and .objects() at random times; beside it: the same query on the live twin.
 """
 
 from __future__ import annotations
@@ -267,21 +267,25 @@ def bench_at(n_objects: int, n_events: int, queries: int) -> list[dict[str, Any]
         world = World.open(Path(tmp) / "data")
         world.events("big")  # load the log and its history index (once per process)
         load_s = time.perf_counter() - t0
-        at_ms, live_ms = [], []
+        at_ms, all_ms, live_ms = [], [], []
         for _ in range(queries):
             t = rng.uniform(t_first, t_last)
             q0 = time.perf_counter()
-            world.at("big", t).objects("big", affordance="Heatable")
+            n = len(world.at("big", t).objects("big", affordance="Pickable"))
             at_ms.append((time.perf_counter() - q0) * 1000)
             q0 = time.perf_counter()
-            world.objects("big", affordance="Heatable")
+            world.at("big", t).objects("big")
+            all_ms.append((time.perf_counter() - q0) * 1000)
+            q0 = time.perf_counter()
+            world.objects("big", affordance="Pickable")
             live_ms.append((time.perf_counter() - q0) * 1000)
         n_stored = len(world.events("big"))
         world.close()
-    return [row("at", f"at= query, {n_objects // 1000}k objects, {n_stored // 1000}k events, median",
-                statistics.median(at_ms), "ms", "≤ 50",
+    return [row("at", f"at= objects(affordance=Pickable) ({n} rows), {n_objects // 1000}k objects, "
+                      f"{n_stored // 1000}k events, median", statistics.median(at_ms), "ms", "≤ 50",
                 f"the same query on the live twin: {statistics.median(live_ms):.2f} ms"),
-            row("at", "at= query p99", pct(at_ms, 99), "ms", ""),
+            row("at", "at= every object (no filter), median", statistics.median(all_ms), "ms", ""),
+            row("at", "at= objects(affordance=Pickable) p99", pct(at_ms, 99), "ms", ""),
             row("at", "history loaded at first use (reopened store)", load_s, "s", "",
                 f"{n_events} moves written in {build_s:.0f} s")]
 

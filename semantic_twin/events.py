@@ -2,18 +2,20 @@
 
 Every committed change appends one event in the same SPARQL update as the change itself (the world
 splices `event_quads` into its DELETE/INSERT). The graph `…/events/<home>` holds one resource per
-stored event (`<…/events/<home>/<seq>> twin:event "<json>"`), the home's last sequence number and
-event time (`twin:lastSeq`, `twin:lastTime`) and each robot's latest state (`twin:robotState`), so the
+stored event (`<…/events/<home>/<seq>> twin:event "<json, zlib + base64>"`), the home's last sequence number and
+event time (`twin:lastEvent "<seq> <time>"`) and each robot's latest state (`twin:robotState`), so the
 log, the counter and the change can never disagree after a crash.
 """
 
 from __future__ import annotations
 
+import base64
 import bisect
 import functools
 import json
 import queue
 import threading
+import zlib
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -26,8 +28,7 @@ from .robot_state import RobotState
 
 EVENTS_NS = "https://w3id.org/semantic-twin/events/"
 EVENT = TWIN + "event"
-LAST_SEQ = TWIN + "lastSeq"
-LAST_TIME = TWIN + "lastTime"
+LAST = TWIN + "lastEvent"  # "<seq> <time>": one literal, so a write replaces one quad for its counter
 ROBOT_STATE = TWIN + "robotState"
 SOURCES = ("create", "rest", "sparql", "python", "task", "robot", "compaction")
 
@@ -86,11 +87,11 @@ def event_quads(home: str, stored: list[Event], counter_before: tuple[int, float
                 robots: Mapping[str, RobotState], robots_before: Mapping[str, RobotState]) -> tuple[str, str]:
     """The DELETE and INSERT quad blocks that store events, advance the (seq, time) counter and set robot states."""
     g = events_graph(home)
-    deletes, inserts = [], [f"<{g}> <{LAST_SEQ}> {counter[0]} .", f"<{g}> <{LAST_TIME}> {_double(counter[1])} ."]
+    deletes, inserts = [], [f'<{g}> <{LAST}> "{counter[0]} {counter[1]!r}" .']
     if counter_before is not None:
-        deletes += [f"<{g}> <{LAST_SEQ}> {counter_before[0]} .", f"<{g}> <{LAST_TIME}> {_double(counter_before[1])} ."]
+        deletes.append(f'<{g}> <{LAST}> "{counter_before[0]} {counter_before[1]!r}" .')
     for event in stored:
-        inserts.append(f"<{event_iri(home, event.seq)}> <{EVENT}> {ox.Literal(event.to_json())} .")
+        inserts.append(f'<{event_iri(home, event.seq)}> <{EVENT}> "{pack(event.to_json())}" .')
     for rid, state in robots.items():
         s = f"<{robot_iri(home, rid)}>"
         if rid in robots_before:
@@ -99,17 +100,23 @@ def event_quads(home: str, stored: list[Event], counter_before: tuple[int, float
     return (f"GRAPH <{g}> {{ {' '.join(deletes)} }}" if deletes else "", f"GRAPH <{g}> {{ {' '.join(inserts)} }}")
 
 
-def _double(v: float) -> str:
-    return f'"{float(v)!r}"^^<http://www.w3.org/2001/XMLSchema#double>'
+def pack(text: str) -> str:
+    """JSON as stored: zlib-compressed and base64-encoded (a third of the bytes, nothing for SPARQL to unescape)."""
+    return base64.b64encode(zlib.compress(text.encode(), 1)).decode()
+
+
+def unpack(stored: str) -> str:
+    """The JSON text of a stored event literal."""
+    return zlib.decompress(base64.b64decode(stored)).decode()
 
 
 def read_counter(values: Callable[[str, str, str], list[str]], home: str) -> tuple[int, float] | None:
     """A home's (last seq, last event time) from the store (`Store.values`), None before its first event."""
     g = events_graph(home)
-    seqs, times = values(g, LAST_SEQ, g), values(g, LAST_TIME, g)
-    if not seqs:
+    marks = [v.split() for v in values(g, LAST, g)]
+    if not marks:
         return None
-    return max(int(v) for v in seqs), max((float(v) for v in times), default=0.0)
+    return max((int(seq), float(t)) for seq, t in marks)
 
 
 def decode_stored(quads: Iterable[ox.Quad | ox.Triple]) -> tuple[list[Event], dict[str, RobotState]]:
@@ -121,7 +128,7 @@ def decode_stored(quads: Iterable[ox.Quad | ox.Triple]) -> tuple[list[Event], di
         if not isinstance(value, ox.Literal):
             continue
         if p == EVENT:
-            events.append(Event.from_dict(json.loads(value.value)))
+            events.append(Event.from_dict(json.loads(unpack(value.value))))
         elif p == ROBOT_STATE:
             state = RobotState.from_dict(json.loads(value.value))
             robots[state.robot] = state

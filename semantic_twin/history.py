@@ -89,37 +89,54 @@ class History:
 class ObjectsAt(Mapping[str, TwinObject]):
     """The objects of a home at one time, as a read-only mapping that bisects each object on first read."""
 
-    _ABSENT = object()
-
     def __init__(self, history: History, t: float) -> None:
         self._history, self._t = history, t
-        self._seen: dict[str, object] = {}
+        self._times, self._versions = history._times, history._versions
+        self._seen: dict[str, TwinObject | None] = {}
 
-    def _lookup(self, oid: str) -> object:
-        v = self._seen.get(oid)
-        if v is None:
-            o = self._history.version_at(oid, self._t)
-            v = self._seen[oid] = o if o is not None else ObjectsAt._ABSENT
-        return v
+    def _lookup(self, oid: str) -> TwinObject | None:
+        try:
+            return self._seen[oid]
+        except KeyError:
+            pass
+        times = self._times.get(oid)
+        o = None
+        if times is not None:
+            i = bisect.bisect_right(times, self._t)
+            if i:
+                o = self._versions[oid][i - 1]
+        self._seen[oid] = o
+        return o
 
     def __getitem__(self, oid: str) -> TwinObject:
-        v = self._lookup(oid)
-        if v is ObjectsAt._ABSENT:
+        o = self._lookup(oid)
+        if o is None:
             raise KeyError(oid)
-        return v  # type: ignore[return-value]
+        return o
+
+    def get(self, oid: str, default: TwinObject | None = None) -> TwinObject | None:  # type: ignore[override]
+        o = self._lookup(oid)
+        return default if o is None else o
 
     def __contains__(self, oid: object) -> bool:
-        return isinstance(oid, str) and self._lookup(oid) is not ObjectsAt._ABSENT
+        return isinstance(oid, str) and self._lookup(oid) is not None
 
     def __iter__(self) -> Iterator[str]:
-        return (oid for oid in self._history._times if oid in self)
+        lookup = self._lookup
+        return (oid for oid in self._times if lookup(oid) is not None)
 
     def __len__(self) -> int:
         return sum(1 for _ in self)
 
     def ids_of_type(self, cls: str) -> set[str]:
         """Ids of the objects whose type closure holds `cls` at this time."""
-        return {oid for oid in self._history._ever_typed.get(cls, ()) if oid in self and cls in self[oid].types}
+        lookup = self._lookup
+        out = set()
+        for oid in self._history._ever_typed.get(cls, ()):
+            o = lookup(oid)
+            if o is not None and cls in o.types:
+                out.add(oid)
+        return out
 
 
 def thinnable(event: Event, held_before: dict[str, str | None]) -> bool:

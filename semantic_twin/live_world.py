@@ -15,10 +15,9 @@ from dataclasses import dataclass
 from functools import cached_property
 from typing import Any
 
-import pyoxigraph as ox
 
 from .errors import InvalidTimeError, UnknownObjectError
-from .events import (EVENT, ROBOT_STATE, Event, Subscription, decode_stored, event_iri, events_graph,
+from .events import (EVENT, ROBOT_STATE, Event, Subscription, decode_stored, event_iri, events_graph, pack,
                      read_counter)
 from .history import History, compact
 from .live import LiveHome, check_robot, flips, initial_state, resume, step
@@ -211,9 +210,12 @@ class LiveTwin:
             new = [e for e in kept if e is not old[e.seq]]
             if gone:
                 g = events_graph(home)
-                dels = " ".join(f"<{event_iri(home, e.seq)}> <{EVENT}> {ox.Literal(old[e.seq].to_json())} ." for e in gone)
-                ins = " ".join(f"<{event_iri(home, e.seq)}> <{EVENT}> {ox.Literal(e.to_json())} ." for e in new)
-                self.store.update(f"DELETE DATA {{ GRAPH <{g}> {{ {dels} }} }} ;\nINSERT DATA {{ GRAPH <{g}> {{ {ins} }} }}")
+                # A stored literal is deleted by its subject and predicate: its exact packed bytes are not kept.
+                subjects = " ".join(f"<{event_iri(home, e.seq)}>" for e in gone)
+                ins = " ".join(f'<{event_iri(home, e.seq)}> <{EVENT}> "{pack(e.to_json())}" .' for e in new)
+                self.store.update(f"DELETE {{ GRAPH <{g}> {{ ?e <{EVENT}> ?v }} }} "
+                                  f"WHERE {{ GRAPH <{g}> {{ VALUES ?e {{ {subjects} }} ?e <{EVENT}> ?v }} }} ;\n"
+                                  f"INSERT DATA {{ GRAPH <{g}> {{ {ins} }} }}")
                 live.hub.load(kept)
                 live.history = History(kept)
             return len(kept), len(old) - len(kept)

@@ -41,7 +41,7 @@ def test_an_event_is_stored_in_the_same_update_as_the_change() -> None:
     events, robots = decode_stored(store.quads_for_pattern(None, None, None, graph))
     assert [e.as_dict() for e in events] == [e1.as_dict(), e2.as_dict()]
     assert robots == {"tiago": robot(11.0, 0.2, "cup")}
-    assert len(list(store.quads_for_pattern(None, None, None, graph))) == 5  # 2 events, seq, time, robot
+    assert len(list(store.quads_for_pattern(None, None, None, graph))) == 4  # 2 events, the counter, the robot
 
 
 def test_history_answers_each_time_with_that_times_world() -> None:
