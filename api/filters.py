@@ -8,6 +8,7 @@ from typing import Any
 from fastapi import Request
 
 from semantic_twin.ontology import STATE_NAMES
+from semantic_twin.times import parse_time
 
 from .errors import ApiError
 
@@ -16,6 +17,9 @@ from .errors import ApiError
 _STR_FILTERS = {"affordance": "class name, subclasses included (e.g. Heatable)",
                 "class": "class name, subclasses included", "room": "room id", "inside": "object id",
                 "onTopOf": "object id", "near": "object id"}
+AT_DOC: dict[str, Any] = {"name": "at", "in": "query", "required": False,
+                          "description": "RFC 3339 or epoch seconds: answer as the twin was then",
+                          "schema": {"type": "string", "maxLength": 64}}
 _BOOL_STATES = ("isOpen", "isToggledOn", "isFilled", "isSliced", "isDirty", "isCooked", "isPickedUp")
 _ENUM_STATES = ("temperature", "fillLiquid")
 FILTER_DOC: list[dict[str, Any]] = (
@@ -28,9 +32,10 @@ FILTER_DOC: list[dict[str, Any]] = (
        {"name": "limit", "in": "query", "required": False,
         "schema": {"type": "integer", "minimum": 0, "maximum": 1000000}},
        {"name": "offset", "in": "query", "required": False,
-        "schema": {"type": "integer", "minimum": 0, "maximum": 1000000, "default": 0}}]
+        "schema": {"type": "integer", "minimum": 0, "maximum": 1000000, "default": 0}},
+       AT_DOC]
 )
-_KNOWN = set(_STR_FILTERS) | set(STATE_NAMES) | {"limit", "offset"}
+_KNOWN = set(_STR_FILTERS) | set(STATE_NAMES) | {"limit", "offset", "at"}
 
 
 def _bad_filter(detail: str) -> ApiError:
@@ -51,6 +56,8 @@ def parse_filters(request: Request) -> dict[str, Any]:
             raise _bad_filter(f"filter {name!r} is longer than 128 characters")
         if name in _STR_FILTERS:
             out[name] = value
+        elif name == "at":
+            out["at"] = parse_time(value, "at")
         elif name in _BOOL_STATES:
             v = value.lower()
             if v not in ("true", "false", "1", "0"):
@@ -77,4 +84,4 @@ def parse_filters(request: Request) -> dict[str, Any]:
     return out
 
 
-__all__ = ["FILTER_DOC", "parse_filters"]
+__all__ = ["AT_DOC", "FILTER_DOC", "parse_filters"]

@@ -24,7 +24,7 @@ from typing import Any
 
 import pyoxigraph as ox
 
-from .codec import HOME_NS, INFERRED_GRAPH, ONTOLOGY_GRAPH, TWIN
+from .codec import EVENTS_NS, HOME_NS, INFERRED_GRAPH, ONTOLOGY_GRAPH, TWIN
 from .errors import InvalidQueryError
 from .store import QueryResult, Revision, Store
 
@@ -34,10 +34,11 @@ _IRI = re.compile(r"<(https://w3id\.org/semantic-twin/(?:home|graph)/[^>]*)>")
 
 
 def home_of_graph(iri: str) -> str | None:
-    """The home id an IRI of the home namespace belongs to (None outside it)."""
-    if not iri.startswith(HOME_NS):
-        return None
-    return iri[len(HOME_NS):].split("/", 1)[0].split("#", 1)[0] or None
+    """The home id an IRI of the home (or its events graph) belongs to (None outside both namespaces)."""
+    for ns in (HOME_NS, EVENTS_NS):
+        if iri.startswith(ns):
+            return iri[len(ns):].split("/", 1)[0].split("#", 1)[0] or None
+    return None
 
 
 class FleetStore:
@@ -128,7 +129,7 @@ class FleetStore:
         store = self._one(homes, place=True)
         for s in [store] if store is not None else self.stores:
             s.update(sparql)
-        dropped = re.fullmatch(r"DROP GRAPH <([^>]*)>", sparql.strip())
+        dropped = re.match(r"DROP GRAPH <([^>]*)>\s*(;|$)", sparql.strip())
         if dropped and home_of_graph(dropped.group(1)) is not None:  # World.drop_home: the home is gone
             self.forget(home_of_graph(dropped.group(1)))  # type: ignore[arg-type]
 
@@ -149,11 +150,12 @@ class FleetStore:
         for s in [store] if store is not None else self.stores:
             s.load(data, fmt, graph, atomic=atomic)
 
-    def commit(self, graph: str, revision: Revision, deletes: Sequence[str], inserts: Sequence[str]) -> bool:
+    def commit(self, graph: str, revision: Revision, deletes: Sequence[str], inserts: Sequence[str],
+               beside: tuple[str, str] = ("", "")) -> bool:
         store = self._for_graph(graph, place=False)
         if store is None:
             raise InvalidQueryError(f"<{graph}> is not a home on this fleet")
-        return store.commit(graph, revision, deletes, inserts)
+        return store.commit(graph, revision, deletes, inserts, beside)  # a home's events live beside it
 
     @contextmanager
     def time_limit(self, seconds: float) -> Iterator[None]:

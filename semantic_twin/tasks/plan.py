@@ -13,6 +13,8 @@ import time
 from collections.abc import Callable
 from typing import Any
 
+import numpy as np
+
 from kinematics.grasp import BasePose, GraspObject, GraspPlan, Hold
 
 from ..errors import UnknownObjectError
@@ -152,6 +154,16 @@ class _Run:
             self.require("kinematic", "robot", False, "no robot in the home: add a Robot (e.g. a Tiago) with its base pose")
         return self.o(self.robot_id)  # type: ignore[arg-type]
 
+    def _live_arm(self, robot: TwinObject) -> Any:
+        """The arm's joints from the robot's live state (None before any state message: a neutral seed)."""
+        state_of = getattr(self.world, "robot_state", None)
+        if state_of is None:
+            return None
+        state = state_of(self.home, robot.id)
+        if state.time == 0.0:
+            return None
+        return np.array([state.joints[n] for n in self.p.reach.robot.joint_names])
+
     def _reach(self, purpose: str, subject: TwinObject, target: GraspObject | None = None,
                exclude: tuple[str, ...] = (), walls: tuple[TwinObject, ...] = ()) -> None:
         """Check the arm's motion to `target` (or subject's handle if None) from the current base; else move the base.
@@ -173,7 +185,8 @@ class _Run:
         kind = purpose if purpose in ("grasp", "place") else "touch"
         faces = {r.id: self.opened_from.get(r.id, (base.x, base.y)) for r in walls}
         heading = G.opening(walls[0], faces[walls[0].id]) if walls and kind != "touch" else None
-        motion = Motion(kind, self.q_arm, self.hold if kind == "place" else None, heading)
+        q_start = self.q_arm if self.q_arm is not None else self._live_arm(robot)  # a plan starts where the arm is
+        motion = Motion(kind, q_start, self.hold if kind == "place" else None, heading)
         wall_boxes = [w for r in walls for w in G.walls(self.onto, r, faces[r.id])]
 
         def obstacles_at(b: BasePose) -> list:

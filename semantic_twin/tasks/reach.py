@@ -18,6 +18,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+
 from kinematics.collision import WorldObstacle
 from kinematics.grasp import (BASE_RADIUS_M, GRASP_CANDIDATES, BasePose, GraspObject, GraspPlan, Hold, arm_reach,
                               plan_grasp, plan_place, propose_base_poses, search_base_pose, shoulder_distance)
