@@ -1,4 +1,5 @@
-"""The `semantic-twin` command line: demo (the main job) and serve."""
+"""The `semantic-twin` command line: demo (the main job), serve, and the robot link (sim-robot, ros1-bridge,
+replay-bag; the optional `robot_link` package, imported only by these commands)."""
 
 from __future__ import annotations
 
@@ -61,6 +62,39 @@ def _serve(args: argparse.Namespace) -> int:
     return run(args, extensions)
 
 
+def _sim_robot(args: argparse.Namespace) -> int:
+    if "--in-process" in args.args:
+        from robot_link.inprocess import main as in_process
+
+        return in_process([a for a in args.args if a != "--in-process"])
+    from robot_link.launch import run_node, sim_argv
+
+    return run_node("sim_node", sim_argv(args.args))
+
+
+def _ros1_bridge(args: argparse.Namespace) -> int:
+    from robot_link.launch import run_node
+
+    return run_node("bridge_node", args.args)
+
+
+def _replay_bag(args: argparse.Namespace) -> int:
+    from robot_link.bag import main as replay
+
+    return replay(args.args)
+
+
+def _robot_link_commands(sub: argparse._SubParsersAction) -> None:
+    """sim-robot, ros1-bridge and replay-bag: their own parsers take the arguments (--help lists them)."""
+    for name, func, what in (
+            ("sim-robot", _sim_robot, "a simulated TIAGo: a ROS 1 node, or --in-process straight to the twin"),
+            ("ros1-bridge", _ros1_bridge, "stream a ROS 1 robot's state into the twin, its commands out"),
+            ("replay-bag", _replay_bag, "replay a ROS 1 .bag or ROS 2 .mcap/.db3 recording into the twin")):
+        p = sub.add_parser(name, help=what, add_help=False)
+        p.add_argument("args", nargs=argparse.REMAINDER, help="the command's own options (see its --help)")
+        p.set_defaults(func=func)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="semantic-twin", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -86,11 +120,17 @@ def build_parser() -> argparse.ArgumentParser:
     serve.add_argument("--rerun", nargs="?", const="rerun+http://127.0.0.1:9876/proxy", default=None, metavar="URL",
                        help="stream world changes live to a Rerun viewer (default URL rerun+http://127.0.0.1:9876/proxy)")
     serve.set_defaults(func=_serve)
+    _robot_link_commands(sub)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args, rest = parser.parse_known_args(argv)
+    if hasattr(args, "args"):
+        args.args = rest + args.args  # the robot-link commands parse their own options
+    elif rest:
+        parser.error(f"unrecognized arguments: {' '.join(rest)}")
     try:
         return int(args.func(args) or 0)
     except TwinError as exc:

@@ -1,0 +1,136 @@
+"""`semantic-twin ros1-bridge`: the robot's ROS 1 topics into the twin, the twin's commands onto ROS 1."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+import threading
+import time
+from typing import Any
+
+import rosgraph
+import rospy
+from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped
+from nav_msgs.msg import Odometry
+from sensor_msgs.msg import JointState
+from tf2_msgs.msg import TFMessage
+from trajectory_msgs.msg import JointTrajectory
+
+from ..sim import Pose2D
+from ..state import RobotState
+from ..tiago import CONTROLLER_OF_KIND, HAND_CLOSED, HAND_JOINTS, HAND_OPEN, Topics
+from ..twin import StateSender, TwinLink, TwinRefused, TwinUnavailable
+from .convert import goal, joint_trajectory
+from .master import master_up, restart_when_master_returns, wait_for_master
+from .sim_node import topic_args, topics_from
+
+log = logging.getLogger("robot_link.bridge")
+NODE = "twin_bridge"
+LOG_FORMAT = "%(asctime)s ros1-bridge %(levelname)s %(message)s"
+HAND_CLOSE_S = 1.0
+
+
+class Bridge:
+    """Subscribes the state topics and streams the state; claims commands and publishes them."""
+
+    def __init__(self, twin: TwinLink, topics: Topics) -> None:
+        self.twin, self.topics = twin, topics
+        self.state = RobotState(topics)
+        self.lock = threading.Lock()
+        self.sender = StateSender(twin.put_state)
+        self.in_flight: set[str] = set()
+        types = {topics.joint_states: JointState, topics.odom: Odometry, topics.amcl_pose: PoseWithCovarianceStamped,
+                 topics.tf: TFMessage}
+        for topic, msg_type in types.items():
+            rospy.Subscriber(topic, msg_type, self._on, callback_args=topic, queue_size=100, tcp_nodelay=True)
+        self.pubs = {c: rospy.Publisher(topics.command_topic(c), JointTrajectory, queue_size=10)
+                     for c in ("arm", "torso", "head", "hand")}
+        self.pub_goal = rospy.Publisher(topics.goal, PoseStamped, queue_size=10)
+
+    def _on(self, msg: Any, topic: str) -> None:
+        with self.lock:
+            changed = self.state.on(topic, msg)
+            out = self.state.message() if changed else None
+        if out is not None:
+            self.sender.offer(out)
+
+    def publish(self, command: dict[str, Any]) -> None:
+        """Put one twin command on its ROS topic."""
+        kind = command["kind"]
+        if kind in CONTROLLER_OF_KIND:
+            traj = command["trajectory"]
+            self.pubs[CONTROLLER_OF_KIND[kind]].publish(joint_trajectory(traj["joint_names"], traj["points"]))
+        elif kind == "gripper":
+            target = HAND_CLOSED if command["close"] else HAND_OPEN
+            self.pubs["hand"].publish(joint_trajectory(HAND_JOINTS, [{"positions": target,
+                                                                      "time_from_start": HAND_CLOSE_S}]))
+        elif kind == "move_base":
+            g = command["goal"]
+            self.pub_goal.publish(goal(Pose2D(g["x"], g["y"], g["yaw"])))
+        else:
+            raise ValueError(f"unknown command kind {kind!r}")
+
+    def commands(self) -> None:
+        """Claim queued commands from the twin and publish them, until shutdown; watch the master meanwhile."""
+        while not rospy.is_shutdown():
+            if not master_up(NODE):
+                self._fail_in_flight(f"ROS master {rosgraph.get_master_uri()} went away while the command ran")
+                self.sender.close()
+                restart_when_master_returns(NODE)
+            try:
+                claimed = self.twin.claim(wait_s=0.5)
+            except TwinUnavailable:
+                time.sleep(0.5)
+                continue
+            except TwinRefused as exc:
+                log.error("twin refused the command claim: %s", exc)
+                time.sleep(1.0)
+                continue
+            for command in claimed["commands"]:
+                self._send(command)
+            self.in_flight = set(claimed["active"])
+
+    def _send(self, command: dict[str, Any]) -> None:
+        try:
+            self.publish(command)
+            log.info("published command %s (%s)", command["id"], command["kind"])
+        except (KeyError, TypeError, ValueError) as exc:
+            self._report(command["id"], f"the bridge could not publish it: {exc}")
+
+    def _fail_in_flight(self, reason: str) -> None:
+        for cid in sorted(self.in_flight):
+            self._report(cid, reason)
+        self.in_flight.clear()
+
+    def _report(self, cid: str, reason: str) -> None:
+        try:
+            self.twin.report(cid, "failed", reason)
+        except (TwinUnavailable, TwinRefused) as exc:
+            log.error("could not report command %s failed (%s): %s", cid, reason, exc)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="ros1-bridge", description=__doc__)
+    parser.add_argument("--twin", required=True, help="the twin's base URL, e.g. http://127.0.0.1:8000")
+    parser.add_argument("--token", default=None, help="the twin's bearer token")
+    parser.add_argument("--home", required=True)
+    parser.add_argument("--robot", default="tiago")
+    topic_args(parser)
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format=LOG_FORMAT)
+    twin = TwinLink(args.twin, args.token, args.home, args.robot)
+    wait_for_master(NODE)
+    rospy.init_node(NODE, anonymous=False, disable_signals=True, disable_rosout=True)
+    logging.basicConfig(level=logging.INFO, format=LOG_FORMAT, force=True)  # rospy replaced the handlers
+    bridge = Bridge(twin, topics_from(args))
+    log.info("bridging robot %s of home %s to %s", args.robot, args.home, args.twin)
+    try:
+        bridge.commands()
+    except KeyboardInterrupt:
+        pass
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
