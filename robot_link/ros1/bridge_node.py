@@ -23,7 +23,7 @@ from ..tiago import CONTROLLER_OF_KIND, HAND_CLOSED, HAND_JOINTS, HAND_OPEN, Top
 from ..twin import StateSender, TwinLink, TwinRefused, TwinUnavailable
 from .convert import goal, joint_trajectory
 from .master import master_up, restart_when_master_returns, wait_for_master
-from .sim_node import topic_args, topics_from
+from .args import topic_args, topics_from
 
 log = logging.getLogger("robot_link.bridge")
 NODE = "twin_bridge"

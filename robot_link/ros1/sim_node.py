@@ -20,6 +20,7 @@ from ..pose import pose2d
 from ..sim import RATE_HZ, CommandError, Pose2D, SimTiago
 from ..tiago import Topics, urdf_limits
 from .convert import set_pose, trajectory_points, transform
+from .args import topic_args, topics_from
 from .master import master_up, restart_when_master_returns, wait_for_master
 
 log = logging.getLogger("robot_link.sim")
@@ -93,16 +94,6 @@ class SimNode:
             set_pose(msg.pose.pose, amcl_T_base)
             self.pub_amcl.publish(msg)
             self.pub_tf.publish(TFMessage([transform(stamp, "map", "odom", amcl_T_base.compose(sim.odom_T_base.inverse()))]))
-
-
-def topic_args(parser: argparse.ArgumentParser) -> None:
-    """--topic-NAME options for every topic, defaulting to TIAGo's."""
-    for name, default in Topics().__dict__.items():
-        parser.add_argument(f"--topic-{name.replace('_', '-')}", dest=f"topic_{name}", default=default)
-
-
-def topics_from(args: argparse.Namespace) -> Topics:
-    return Topics(**{name: getattr(args, f"topic_{name}") for name in Topics().__dict__})
 
 
 def main(argv: list[str] | None = None) -> int:

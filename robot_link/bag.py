@@ -1,0 +1,121 @@
+"""`semantic-twin replay-bag`: a ROS 1 `.bag` or ROS 2 `.mcap` / `.db3` recording into the twin, through the
+same state assembly as the live bridge, each state carrying the bag's timestamp."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+import time
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from .state import RobotState
+from .tiago import Topics
+
+log = logging.getLogger("robot_link.bag")
+
+
+class BagError(ValueError):
+    """A recording that cannot be read (missing, unknown format, no robot topics)."""
+
+
+@dataclass(frozen=True)
+class ReplayStats:
+    """What a replay did: messages read, states sent, the bag's span and the wall time it took (s)."""
+
+    messages: int
+    states: int
+    bag_start: float
+    bag_end: float
+    wall_s: float
+
+    @property
+    def speedup(self) -> float:
+        """Bag seconds replayed per wall second."""
+        return (self.bag_end - self.bag_start) / self.wall_s if self.wall_s > 0 else float("inf")
+
+
+def bag_paths(path: Path) -> list[Path]:
+    """What rosbags opens for a file: a .bag itself, a ROS 2 bag's directory (or its .mcap / .db3 inside it)."""
+    if not path.exists():
+        raise BagError(f"no such recording: {path}")
+    if path.is_dir() or path.suffix == ".bag":
+        return [path]
+    if path.suffix in (".mcap", ".db3"):
+        return [path.parent if (path.parent / "metadata.yaml").exists() else path]
+    raise BagError(f"{path}: not a ROS 1 .bag, a ROS 2 .mcap / .db3, or a ROS 2 bag directory")
+
+
+def messages(path: Path, topics: tuple[str, ...]) -> Iterator[tuple[str, int, Any]]:
+    """(topic, bag time in ns, decoded message) for the given topics, in bag-time order."""
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    try:
+        with AnyReader(bag_paths(path), default_typestore=get_typestore(Stores.ROS2_HUMBLE)) as reader:
+            conns = [c for c in reader.connections if c.topic in topics]
+            if not conns:
+                have = ", ".join(sorted({c.topic for c in reader.connections})) or "none"
+                raise BagError(f"{path}: none of the robot topics {', '.join(topics)} (the bag has: {have})")
+            for conn, t_ns, raw in reader.messages(connections=conns):
+                yield conn.topic, t_ns, reader.deserialize(raw, conn.msgtype)
+    except BagError:
+        raise
+    except Exception as exc:  # rosbags raises its own reader errors for truncated or foreign files
+        raise BagError(f"{path}: cannot read the recording: {exc}") from exc
+
+
+def replay(path: Path, send: Callable[[dict[str, Any]], None], *, topics: Topics = Topics(),
+           rate: float | None = 1.0) -> ReplayStats:
+    """Send the robot's state after each message that changes it; `rate` × real time, or as fast as possible (None)."""
+    if rate is not None and not rate > 0:
+        raise BagError("--rate must be positive")
+    state = RobotState(topics)
+    n_msgs = n_states = 0
+    first: int | None = None
+    last = 0
+    wall0 = time.perf_counter()
+    for topic, t_ns, msg in messages(path, state.topic_names):
+        first = t_ns if first is None else first
+        last = t_ns
+        n_msgs += 1
+        if rate is not None:
+            ahead = (t_ns - first) * 1e-9 / rate - (time.perf_counter() - wall0)
+            if ahead > 0:
+                time.sleep(ahead)
+        if state.on(topic, msg):
+            out = state.message()
+            if out is not None:
+                send(out)
+                n_states += 1
+    return ReplayStats(n_msgs, n_states, (first or 0) * 1e-9, last * 1e-9, time.perf_counter() - wall0)
+
+
+def main(argv: list[str] | None = None) -> int:
+    from .ros1.args import topic_args, topics_from
+    from .twin import TwinLink
+
+    parser = argparse.ArgumentParser(prog="semantic-twin replay-bag", description=__doc__)
+    parser.add_argument("file", type=Path, help="a ROS 1 .bag, a ROS 2 .mcap / .db3, or a ROS 2 bag directory")
+    parser.add_argument("--twin", required=True, help="the twin's base URL, e.g. http://127.0.0.1:8000")
+    parser.add_argument("--token", default=None)
+    parser.add_argument("--home", required=True)
+    parser.add_argument("--robot", default="tiago")
+    pace = parser.add_mutually_exclusive_group()
+    pace.add_argument("--rate", type=float, default=1.0, help="playback speed, × real time (default 1)")
+    pace.add_argument("--max-rate", action="store_true", help="as fast as the twin takes it")
+    topic_args(parser)
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s replay-bag %(levelname)s %(message)s")
+    twin = TwinLink(args.twin, args.token, args.home, args.robot)
+    try:
+        stats = replay(args.file, twin.put_state, topics=topics_from(args), rate=None if args.max_rate else args.rate)
+    except BagError as exc:
+        print(f"semantic-twin replay-bag: {exc}", file=sys.stderr)
+        return 2
+    print(f"replayed {stats.messages} messages as {stats.states} states: {stats.bag_end - stats.bag_start:.2f} s "
+          f"of bag in {stats.wall_s:.2f} s ({stats.speedup:.1f}× real time)")
+    return 0
