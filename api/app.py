@@ -405,9 +405,11 @@ def create_app(world: World, *, token: str | None, auth_reads: bool = False, que
                    check_read=auth.read)
 
     # --- task feasibility and simulation (api/tasks.py, semantic_twin.tasks) ---------------------
+    from .robots_commands import robot_commands_router
     from .tasks import tasks_router
 
     app.include_router(tasks_router(world, read=auth.read, write=auth.write, default_home=default_home))
+    app.include_router(robot_commands_router(world, read=auth.read, write=auth.write, default_home=default_home))
 
     app.add_middleware(BodyLimit, limit=MAX_BODY_BYTES)
     return app

@@ -12,8 +12,8 @@ import random
 from dataclasses import dataclass, field
 from typing import Any, Sequence
 
-from .tiago import (ARM_HOME, ARM_JOINTS, BASE_ANGULAR_RAD_S, BASE_LINEAR_M_S, HAND_CLOSED, HAND_JOINTS,
-                    HAND_OPEN, HEAD_JOINTS, TORSO_JOINTS, Limit, wrap)
+from .tiago import (ARM_HOME, ARM_JOINTS, BASE_ANGULAR_RAD_S, BASE_LINEAR_M_S, HAND_JOINTS, HAND_OPEN,
+                    HEAD_JOINTS, TORSO_JOINTS, Limit, wrap)
 
 RATE_HZ = 100.0
 AMCL_PERIOD_S = 1.0
@@ -146,11 +146,6 @@ class SimTiago:
             for key in [k for k, s in self._segments.items() if n in s.joints]:
                 del self._segments[key]
         self._segments[names[0]] = _Segment(names, times, positions, self.time)
-
-    def gripper(self, close: bool) -> None:
-        """Close or open the hand (a trajectory at the hand joints' top speed)."""
-        target = HAND_CLOSED if close else HAND_OPEN
-        self.follow(HAND_JOINTS, [{"positions": list(target), "time_from_start": 0.0}])
 
     def move_base(self, goal: Pose2D) -> None:
         """Drive to a map goal: turn towards it, drive straight, turn to its heading."""

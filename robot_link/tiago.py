@@ -11,9 +11,7 @@ ARM_JOINTS: tuple[str, ...] = tuple(f"arm_{i}_joint" for i in range(1, 8))
 TORSO_JOINTS: tuple[str, ...] = ("torso_lift_joint",)
 HEAD_JOINTS: tuple[str, ...] = ("head_1_joint", "head_2_joint")
 HAND_JOINTS: tuple[str, ...] = ("hand_thumb_joint", "hand_index_joint", "hand_mrl_joint")
-# The Hey5 hand's actuated joints, open and closed (rad; PAL's "close" grasp posture, inside the URDF limits)
-HAND_OPEN: tuple[float, ...] = (0.0, 0.0, 0.0)
-HAND_CLOSED: tuple[float, ...] = (2.37, 2.37, 3.5)
+HAND_OPEN: tuple[float, ...] = (0.0, 0.0, 0.0)  # the hand's postures are the twin's (semantic_twin.commands)
 
 # PMB2 base (TIAGo's datasheet: 1 m/s top speed); the navigation stack's usual limits are lower
 BASE_LINEAR_M_S = 1.0

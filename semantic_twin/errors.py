@@ -61,3 +61,11 @@ class QueryTimeoutError(TwinError):
 
 class StoreError(TwinError):
     """The backing triple store failed (e.g. the remote SPARQL server is unreachable)."""
+
+
+class InvalidCommandError(TwinError):
+    """A robot command of an unknown kind, or with a malformed trajectory, goal or tolerance."""
+
+
+class UnknownCommandError(UnknownObjectError):
+    """A command or job id the twin does not know."""

@@ -10,7 +10,7 @@ import pytest
 from robot_link.pose import BaseTracker, quaternion_of
 from robot_link.sim import CommandError, Pose2D, SimTiago
 from robot_link.state import RobotState
-from robot_link.tiago import ARM_JOINTS, BASE_LINEAR_M_S, HAND_CLOSED, HAND_JOINTS, tiago_urdf, urdf_limits
+from robot_link.tiago import ARM_JOINTS, BASE_LINEAR_M_S, HAND_JOINTS, tiago_urdf, urdf_limits
 
 LIMITS = urdf_limits(tiago_urdf())
 
@@ -52,9 +52,9 @@ def test_base_drives_to_goal_at_tiago_speed_and_amcl_is_1hz_with_noise() -> None
 
 def test_gripper_closes_and_bad_commands_are_refused() -> None:
     sim = SimTiago(LIMITS)
-    sim.gripper(True)
+    sim.follow(HAND_JOINTS, [{"positions": [2.37, 2.37, 3.5], "time_from_start": 1.0}])
     run(sim, 3.0)
-    assert [sim.joints[j] for j in HAND_JOINTS] == pytest.approx(list(HAND_CLOSED))
+    assert [sim.joints[j] for j in HAND_JOINTS] == pytest.approx([2.37, 2.37, 3.5])
     before = dict(sim.joints)
     with pytest.raises(CommandError, match="unknown joint"):
         sim.follow(["nose_joint"], [{"positions": [0], "time_from_start": 1}])

@@ -19,7 +19,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from ..sim import Pose2D
 from ..state import RobotState
-from ..tiago import CONTROLLER_OF_KIND, HAND_CLOSED, HAND_JOINTS, HAND_OPEN, Topics
+from ..tiago import CONTROLLER_OF_KIND, Topics
 from ..twin import StateSender, TwinLink, TwinRefused, TwinUnavailable
 from .convert import goal, joint_trajectory
 from .master import master_up, restart_when_master_returns, wait_for_master
@@ -28,7 +28,6 @@ from .args import topic_args, topics_from
 log = logging.getLogger("robot_link.bridge")
 NODE = "twin_bridge"
 LOG_FORMAT = "%(asctime)s ros1-bridge %(levelname)s %(message)s"
-HAND_CLOSE_S = 1.0
 
 
 class Bridge:
@@ -61,10 +60,10 @@ class Bridge:
         if kind in CONTROLLER_OF_KIND:
             traj = command["trajectory"]
             self.pubs[CONTROLLER_OF_KIND[kind]].publish(joint_trajectory(traj["joint_names"], traj["points"]))
-        elif kind == "gripper":
-            target = HAND_CLOSED if command["close"] else HAND_OPEN
-            self.pubs["hand"].publish(joint_trajectory(HAND_JOINTS, [{"positions": target,
-                                                                      "time_from_start": HAND_CLOSE_S}]))
+        elif kind == "gripper":  # the twin names the hand posture's joint targets
+            targets = command["targets"]
+            self.pubs["hand"].publish(joint_trajectory(list(targets), [{"positions": list(targets.values()),
+                                                                        "time_from_start": command["duration_s"]}]))
         elif kind == "move_base":
             g = command["goal"]
             self.pub_goal.publish(goal(Pose2D(g["x"], g["y"], g["yaw"])))
