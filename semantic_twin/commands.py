@@ -34,6 +34,9 @@ HAND_TOLERANCE = 0.05  # rad
 BASE_TOLERANCE_M = 0.05
 BASE_TOLERANCE_RAD = 0.05
 BASE_SPEED_M_S = 0.25  # for a goal's default time-out: slower than TIAGo drives, to leave a margin
+STILL_S = 0.1  # a base that moved less than STILL_M / STILL_RAD over this long has stopped
+STILL_M = 1e-3
+STILL_RAD = 1e-3
 STALE_S = 3.0  # a sent command fails if no state arrives for this long
 MAX_POINTS = 10_000
 MAX_SAMPLES = 60_000  # observed states kept per robot (10 min at 100 Hz) for the consistency report
@@ -309,12 +312,26 @@ class CommandQueue:
     def _reached(self, c: Command, s: Sample) -> bool:
         if c.sent_at is None or s.received < c.sent_at + c.duration_s:
             return False
-        if c.kind == "move_base":
+        if c.kind == "move_base":  # at the goal and stopped
             g = c.body["goal"]
-            return (math.hypot(s.base[0] - g["x"], s.base[1] - g["y"]) <= c.tolerance["position_m"]
+            still = self._still(c.home, c.robot, s)
+            return (still and math.hypot(s.base[0] - g["x"], s.base[1] - g["y"]) <= c.tolerance["position_m"]
                     and abs(_wrap(s.base[2] - g["yaw"])) <= c.tolerance["yaw_rad"])
         tol = c.tolerance["joint"]
         return all(n in s.joints and abs(s.joints[n] - v) <= tol for n, v in c.targets.items())
+
+    def _still(self, home: str, robot: str, s: Sample) -> bool:
+        """Whether the base stayed put over the last STILL_S of reports (odometry may come slower than joints)."""
+        recent = self._samples.get((home, robot), ())
+        span = 0.0
+        for old in reversed(recent):
+            if s.time - old.time > STILL_S:
+                break
+            if math.hypot(s.base[0] - old.base[0], s.base[1] - old.base[1]) >= STILL_M \
+                    or abs(_wrap(s.base[2] - old.base[2])) >= STILL_RAD:
+                return False
+            span = s.time - old.time
+        return span >= STILL_S / 2
 
     def _gap(self, c: Command, s: Sample) -> str:
         if c.kind == "move_base":

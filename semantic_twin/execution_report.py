@@ -36,14 +36,16 @@ def _percentile(xs: Sequence[float], q: float) -> float:
 
 def trajectory_errors(c: Command, samples: Sequence[Sample]) -> dict[str, Any] | None:
     """RMS / max error per joint of the reported against the commanded trajectory, at the best time lag."""
-    run = [s for s in samples if c.sent_at is not None and s.time >= c.sent_at - MAX_LAG_S
-           and (c.finished_at is None or s.time <= c.finished_at)]
-    t = c.body["trajectory"]
-    names = t["joint_names"]
-    run = [s for s in run if all(n in s.joints for n in names)]
-    if len(run) < 2 or c.sent_at is None:
+    if c.sent_at is None:
         return None
-    start = [run[0].joints[n] for n in names]
+    names = c.body["trajectory"]["joint_names"]
+    have = [s for s in samples if all(n in s.joints for n in names)]
+    before = [s for s in have if s.time <= c.sent_at]
+    run = [s for s in have if c.sent_at < s.time and (c.finished_at is None or s.time <= c.finished_at)]
+    if not before or len(run) < 2:
+        return None
+    t = c.body["trajectory"]
+    start = [before[-1].joints[n] for n in names]  # where the joints were when the command went out
     knots = [0.0] + [p["time_from_start"] for p in t["points"]]
     per_joint = {n: [start[j]] + [p["positions"][j] for p in t["points"]] for j, n in enumerate(names)}
     best: tuple[float, float] | None = None

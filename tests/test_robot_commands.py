@@ -70,7 +70,11 @@ def test_gripper_and_base_goal_with_stated_tolerance() -> None:
     clock.t += 1.2
     hand = dict(zip(HAND_JOINTS, HAND_POSTURES[True]))
     q.observe("h", "r", sample(clock, hand, (1.93, 1.0, 0.01)))
-    assert g.status == "done" and b.status == "done" and b.tolerance["position_m"] == 0.1
+    assert g.status == "done" and b.status == "sent"  # within tolerance, but still moving
+    for _ in range(6):
+        clock.t += 0.02
+        q.observe("h", "r", sample(clock, hand, (1.9305, 1.0, 0.01)))
+    assert b.status == "done" and b.tolerance["position_m"] == 0.1
 
 
 def test_timeouts_silence_and_bridge_reports() -> None:
