@@ -63,6 +63,10 @@ class StoreError(TwinError):
     """The backing triple store failed (e.g. the remote SPARQL server is unreachable)."""
 
 
+class WriteConflictError(StoreError):
+    """Another writer changed the graph between reading it and writing to it; nothing was written."""
+
+
 class InvalidCommandError(TwinError):
     """A robot command of an unknown kind, or with a malformed trajectory, goal or tolerance."""
 

@@ -1,4 +1,4 @@
-"""The in-process image of one home: its objects, spatial grid and type index, and pending-change overlays."""
+"""The in-process image of one home: its objects, spatial grid and type index, pending-change overlays, its facts."""
 
 from __future__ import annotations
 
@@ -6,10 +6,10 @@ from collections.abc import Iterator, Mapping, MutableMapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from . import codec
-from .codec import Fact, Rooms, object_facts, object_iri
-from .objects import TwinObject
-from .relations import SpatialIndex
+from .. import codec
+from ..codec import Fact, Rooms, object_facts, object_iri
+from ..objects import TwinObject
+from ..relations import SpatialIndex
 
 
 @dataclass
@@ -26,9 +26,20 @@ class HomeState:
     _by_type: dict[str, set[str]] | None = None
     # The embedded store's write counter when this image was last known current (not pickled).
     seen_generation: int | None = None
+    # The facts of the objects written last, by id: a move diffs its object's old facts without re-encoding them.
+    _facts: dict[str, tuple[TwinObject, frozenset[Fact], frozenset[Fact]]] = field(default_factory=dict)
 
     def __getstate__(self) -> dict[str, Any]:
-        return {**self.__dict__, "seen_generation": None}
+        return {**self.__dict__, "seen_generation": None, "_facts": {}}
+
+    def facts_of(self, o: TwinObject, extra: frozenset[Fact]) -> frozenset[Fact]:
+        """The facts of object `o` of this home with its `extra` facts (remembered for its next change)."""
+        hit = self._facts.get(o.id)
+        if hit is not None and hit[0] is o and hit[1] == extra:
+            return hit[2]
+        facts = object_facts(self.id, o, extra)
+        self._facts[o.id] = (o, extra, facts)
+        return facts
 
     def ids_of_type(self, cls: str) -> set[str]:
         """Ids of the objects whose type closure holds `cls` (index built on first use, then maintained)."""
@@ -39,6 +50,10 @@ class HomeState:
                     by_type.setdefault(t, set()).add(oid)
             self._by_type = by_type
         return self._by_type.get(cls, set())
+
+    def reset_type_index(self) -> None:
+        """Forget the type index (every object's types changed); it is rebuilt on next use."""
+        self._by_type = None
 
     def reindex(self, oid: str, old: TwinObject | None, new: TwinObject | None) -> None:
         """Keep the type index in step with one object's change."""
@@ -99,3 +114,36 @@ def home_ntriples(state: HomeState) -> list[str]:
         s = f"<{object_iri(home, o.id)}>"
         lines += [f"{s} {p} {v} ." for p, v in object_facts(home, o, state.extras.get(o.id, frozenset()))]
     return lines
+
+
+def fact_diff(state: HomeState, new: Mapping[str, TwinObject | None],
+              new_extras: Mapping[str, frozenset[Fact]]) -> tuple[list[str], list[str]]:
+    """The N-Triples facts to delete and to insert to turn the image's objects into `new` (None: removed)."""
+    deletes: list[str] = []
+    inserts: list[str] = []
+    for oid, obj in new.items():
+        s = f"<{object_iri(state.id, oid)}>"
+        old = state.objects.get(oid)
+        extra_old = state.extras.get(oid, frozenset())
+        extra_new = new_extras.get(oid, extra_old)
+        before = state.facts_of(old, extra_old) if old is not None else frozenset()
+        after = state.facts_of(obj, extra_new) if obj is not None else frozenset()
+        deletes += [f"{s} {p} {v} ." for p, v in before - after]
+        inserts += [f"{s} {p} {v} ." for p, v in after - before]
+    return deletes, inserts
+
+
+def apply_to_image(state: HomeState, new: Mapping[str, TwinObject | None],
+                   new_extras: Mapping[str, frozenset[Fact]], revision: str) -> None:
+    """Bring the image to a committed change: objects, extras, type index and revision."""
+    state.revision = revision
+    for oid, obj in new.items():
+        state.reindex(oid, state.objects.get(oid), obj)
+        if obj is None:
+            state.objects.pop(oid, None)
+            state.extras.pop(oid, None)
+            state._facts.pop(oid, None)
+        else:
+            state.objects[oid] = obj
+            if oid in new_extras:
+                state.extras[oid] = new_extras[oid]
