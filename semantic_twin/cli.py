@@ -30,8 +30,19 @@ def _demo(args: argparse.Namespace) -> int:
         print(planning_report(world, DEFAULT_HOME))
         if args.rrd is not None:
             _record(world, args)
+        if args.execute:
+            _execute(world)
         world.close()
     return 0
+
+
+def _execute(world: World) -> None:
+    """Heat the cup on the in-process simulated TIAGo (simulated time), the twin following each step."""
+    from robot_link.execute import execute, execution_report
+
+    from .tasks import TaskRequest
+
+    print("\n" + execution_report(execute(world, DEFAULT_HOME, TaskRequest("heat", "cup"))))
 
 
 def _record(world: World, args: argparse.Namespace) -> None:
@@ -103,6 +114,8 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--rrd", type=Path, default=Path("twin.rrd"),
                       help="write the Rerun recording here (default ./twin.rrd)")
     demo.add_argument("--no-rrd", dest="rrd", action="store_const", const=None, help="do not write a recording")
+    demo.add_argument("--no-execute", dest="execute", action="store_false",
+                      help="do not execute heat(cup) on the simulated robot")
     demo.add_argument("--view", action="store_true", help="open the recording in a native Rerun viewer")
     demo.add_argument("--serve-web", action="store_true",
                       help="serve the recording to the Rerun web viewer on 127.0.0.1 (Ctrl-C to stop)")
