@@ -1,0 +1,70 @@
+"""The ROS 1 bridge on a real rosmaster: commands from the twin reach the simulated TIAGo, and the bridge
+says in its log when the twin or the master goes away and comes back."""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import httpx
+from api_fixtures import AUTH, TOKEN, UvicornThread
+from ros import TESTS, Master, rosmaster, stop  # noqa: F401 (rosmaster: the fixture)
+
+from api.app import create_app
+from robot_link.tiago import tiago_urdf
+from semantic_twin.world import World
+
+BASE = "/homes/paper_lab/robots/tiago/commands"
+
+
+def wait_for(what: Callable[[], bool], timeout_s: float = 30.0) -> bool:
+    deadline = time.monotonic() + timeout_s
+    while not what():
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(0.1)
+    return True
+
+
+def twin_on(world: World, port: int) -> UvicornThread:
+    server = UvicornThread(create_app(world, token=TOKEN))
+    server.server.config.port, server.port, server.url = port, port, f"http://127.0.0.1:{port}"
+    return server
+
+
+def test_bridge_publishes_twin_commands_and_reconnects(rosmaster: Master, tmp_path: Path, ontology) -> None:  # type: ignore[no-untyped-def]  # noqa: F811
+    world = World.open(None, ontology=ontology)
+    world.load_bundled_scene("paper_lab")
+    server = UvicornThread(create_app(world, token=TOKEN)).__enter__()
+    port = server.port
+    log = tmp_path / "bridge.log"
+    sim = rosmaster.node("sim_node", ["--urdf", str(tiago_urdf()), "--speed", "4"], tmp_path / "sim.log")
+    bridge = rosmaster.node("bridge_node", ["--twin", server.url, "--token", TOKEN, "--home", "paper_lab"], log)
+    try:
+        assert wait_for(lambda: "bridging robot tiago" in log.read_text()), log.read_text()
+        r = httpx.post(server.url + BASE, headers=AUTH, json={"kind": "arm_trajectory", "trajectory": {
+            "joint_names": ["arm_1_joint"], "points": [{"positions": [1.25], "time_from_start": 0.5}]}})
+        cid = r.json()["id"]
+        assert wait_for(lambda: httpx.get(f"{server.url}{BASE}/{cid}").json()["status"] != "queued")
+        probe = rosmaster.script(TESTS / "rosnodes" / "joint_probe.py", ["arm_1_joint", "1.25", "10"])
+        assert probe.returncode == 0, probe.stderr[-2000:]
+        assert abs(json.loads(probe.stdout)["value"] - 1.25) < 1e-6
+
+        server.__exit__()  # the twin goes away ...
+        assert wait_for(lambda: "unreachable" in log.read_text()), log.read_text()
+        server = twin_on(world, port).__enter__()  # ... and comes back on the same address
+        assert wait_for(lambda: "reachable again" in log.read_text()), log.read_text()
+
+        rosmaster.stop()  # the master goes away ...
+        assert wait_for(lambda: "went away" in log.read_text()), log.read_text()
+        rosmaster.start()  # ... and comes back: the bridge registers again
+        assert wait_for(lambda: "restarting the node to register again" in log.read_text()), log.read_text()
+        assert wait_for(lambda: log.read_text().count("bridging robot tiago") == 2), log.read_text()
+    finally:
+        stop(bridge)
+        stop(sim)
+        server.__exit__()
+        world.close()
+        print(log.read_text())
