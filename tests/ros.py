@@ -86,14 +86,3 @@ def rosmaster(tmp_path: Path) -> Iterator[Master]:
     m.start()
     yield m
     m.stop()
-
-
-def stop(proc: subprocess.Popen) -> None:
-    """Terminate a node started by a test."""
-    if proc.poll() is None:
-        proc.terminate()
-        try:
-            proc.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()

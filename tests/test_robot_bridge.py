@@ -9,8 +9,8 @@ from collections.abc import Callable
 from pathlib import Path
 
 import httpx
-from api_fixtures import AUTH, TOKEN, UvicornThread
-from ros import TESTS, Master, rosmaster, stop  # noqa: F401 (rosmaster: the fixture)
+from api_fixtures import AUTH, TOKEN, UvicornThread, stop
+from ros import TESTS, Master, rosmaster  # noqa: F401 (rosmaster: the fixture)
 
 from api.app import create_app
 from robot_link.tiago import tiago_urdf

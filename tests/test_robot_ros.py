@@ -6,7 +6,8 @@ import json
 import math
 from pathlib import Path
 
-from ros import TESTS, Master, rosmaster, stop  # noqa: F401 (rosmaster: the fixture)
+from api_fixtures import stop
+from ros import TESTS, Master, rosmaster  # noqa: F401 (rosmaster: the fixture)
 
 from robot_link.tiago import tiago_urdf
 

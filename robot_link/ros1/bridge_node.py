@@ -22,7 +22,7 @@ from ..state import RobotState
 from ..tiago import CONTROLLER_OF_KIND, Topics
 from ..twin import StateSender, TwinLink, TwinRefused, TwinUnavailable
 from .convert import goal, joint_trajectory
-from .master import master_up, restart_when_master_returns, wait_for_master
+from .master import master_up, restart_when_master_returns, start_node
 from .args import topic_args, topics_from
 
 log = logging.getLogger("robot_link.bridge")
@@ -117,11 +117,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--robot", default="tiago")
     topic_args(parser)
     args = parser.parse_args(argv)
-    logging.basicConfig(level=logging.INFO, format=LOG_FORMAT)
     twin = TwinLink(args.twin, args.token, args.home, args.robot)
-    wait_for_master(NODE)
-    rospy.init_node(NODE, anonymous=False, disable_signals=True, disable_rosout=True)
-    logging.basicConfig(level=logging.INFO, format=LOG_FORMAT, force=True)  # rospy replaced the handlers
+    start_node(NODE, LOG_FORMAT)
     bridge = Bridge(twin, topics_from(args))
     log.info("bridging robot %s of home %s to %s", args.robot, args.home, args.twin)
     try:

@@ -8,6 +8,7 @@ import sys
 import time
 
 import rosgraph
+import rospy
 
 log = logging.getLogger("robot_link.ros1")
 
@@ -40,3 +41,12 @@ def restart_when_master_returns(caller_id: str) -> None:
     sys.stdout.flush()
     sys.stderr.flush()
     os.execv(sys.executable, [sys.executable, *sys.orig_argv[1:]])
+
+
+def start_node(name: str, log_format: str) -> None:
+    """Log to stderr in `log_format`, wait for the master, register as `name`."""
+    logging.basicConfig(level=logging.INFO, format=log_format)
+    wait_for_master(name)
+    rospy.init_node(name, anonymous=False, disable_signals=True, disable_rosout=True)
+    logging.basicConfig(level=logging.INFO, format=log_format, force=True)  # rospy replaced the handlers
+    logging.getLogger("rospy").setLevel(logging.WARNING)  # its per-connection INFO lines drown the bridge's own

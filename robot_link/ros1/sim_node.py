@@ -19,9 +19,9 @@ from trajectory_msgs.msg import JointTrajectory
 from ..pose import pose2d
 from ..sim import RATE_HZ, CommandError, Pose2D, SimTiago
 from ..tiago import Topics, urdf_limits
-from .convert import set_pose, trajectory_points, transform
 from .args import topic_args, topics_from
-from .master import master_up, restart_when_master_returns, wait_for_master
+from .convert import set_pose, trajectory_points, transform
+from .master import master_up, restart_when_master_returns, start_node
 
 log = logging.getLogger("robot_link.sim")
 NODE = "sim_tiago"
@@ -107,12 +107,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--speed", type=float, default=1.0, help="robot seconds per wall second")
     topic_args(parser)
     args = parser.parse_args(argv)
-    logging.basicConfig(level=logging.INFO, format=LOG_FORMAT)
     sim = SimTiago.at(urdf_limits(args.urdf), Pose2D(args.x, args.y, args.yaw),
                       amcl_noise_m=args.amcl_noise_m, amcl_noise_rad=args.amcl_noise_rad)
-    wait_for_master(NODE)
-    rospy.init_node(NODE, anonymous=False, disable_signals=True, disable_rosout=True)
-    logging.basicConfig(level=logging.INFO, format=LOG_FORMAT, force=True)  # rospy replaced the handlers
+    start_node(NODE, LOG_FORMAT)
     node = SimNode(sim, topics_from(args), speed=args.speed)
     log.info("simulated TIAGo at (%.2f, %.2f, yaw %.2f) publishing", args.x, args.y, args.yaw)
     try:
