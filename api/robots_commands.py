@@ -74,7 +74,7 @@ def robot_commands_router(world: World, *, read: Check, write: Check, planner: P
     """The command and job endpoints over `world` (one queue and one job runner per router)."""
     queue = CommandQueue()
     feed = StateFeed(world, queue)
-    runner = JobRunner(world, queue, planner, on_event=getattr(world, "publish_event", None))
+    runner = JobRunner(world, queue, planner, before_start=feed.poll)
     router = APIRouter(tags=["robot commands"], on_shutdown=[feed.stop])
     home_p = Path(..., pattern=_ID, description="home id")
     robot_p = Path(..., pattern=_ID, description="robot id")

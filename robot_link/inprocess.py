@@ -47,9 +47,9 @@ class SimRobot:
         """Advance the robot; the state the twin gets now (None before the first AMCL pose)."""
         sim = self.sim
         sim.step(dt)
-        if self._tick % 2 == 0:
+        if sim.odom_due(self._tick):
             self.base.on_odom(sim.time, sim.odom_T_base)
-        if sim.amcl_due():
+        if sim.amcl_due(self._tick):
             self.base.on_amcl(sim.time, sim.amcl_pose())
         self._tick += 1
         pose = self.base.map_T_base
@@ -59,7 +59,7 @@ class SimRobot:
 def run(robot: SimRobot, twin: TwinLink, *, speed: float = 1.0, stop: threading.Event | None = None) -> None:
     """Step at 100 Hz, stream the state, and apply claimed commands, until `stop` is set."""
     stop = stop or threading.Event()
-    sender = StateSender(twin.put_state)
+    sender = StateSender(twin.another().put_state)
     lock = threading.Lock()
 
     def commands() -> None:

@@ -86,7 +86,7 @@ def record(path: Path, sim: SimTiago, seconds: float, *, start_s: float = 1_700_
             write("js", t, T["sensor_msgs/msg/JointState"](header=ty.header(t, ""), name=names_,
                                                           position=np.array([sim.joints[n] for n in names_]),
                                                           velocity=np.zeros(0), effort=np.zeros(0)))
-            if tick % 2 == 0:
+            if sim.odom_due(tick):
                 twist = T["geometry_msgs/msg/Twist"](linear=T["geometry_msgs/msg/Vector3"](x=sim.velocity[0], y=0.0, z=0.0),
                                                      angular=T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=sim.velocity[1]))
                 write("odom", t, T["nav_msgs/msg/Odometry"](
@@ -95,7 +95,7 @@ def record(path: Path, sim: SimTiago, seconds: float, *, start_s: float = 1_700_
                     twist=T["geometry_msgs/msg/TwistWithCovariance"](twist=twist, covariance=zeros36)))
                 write("tf", t, T["tf2_msgs/msg/TFMessage"](
                     transforms=[ty.transform(t, "odom", "base_footprint", sim.odom_T_base)]))
-            if sim.amcl_due():
+            if sim.amcl_due(tick):
                 amcl = sim.amcl_pose()
                 write("amcl", t, T["geometry_msgs/msg/PoseWithCovarianceStamped"](
                     header=ty.header(t, "map"),

@@ -17,6 +17,7 @@ from .tiago import (ARM_HOME, ARM_JOINTS, BASE_ANGULAR_RAD_S, BASE_LINEAR_M_S, H
 
 RATE_HZ = 100.0
 AMCL_PERIOD_S = 1.0
+ODOM_EVERY = 2  # odometry at 50 Hz
 GOAL_TOLERANCE_M = 0.002
 GOAL_TOLERANCE_RAD = 0.01
 
@@ -201,9 +202,14 @@ class SimTiago:
         """Whether a trajectory runs or the base has a goal."""
         return bool(self._segments) or self.goal is not None
 
-    def amcl_due(self) -> bool:
-        """Whether an AMCL pose is due (1 Hz); marks it published."""
-        if self.time - self._last_amcl >= AMCL_PERIOD_S - 1e-9:
+    def odom_due(self, tick: int) -> bool:
+        """Whether odometry is due at the tick-th 100 Hz step (50 Hz)."""
+        return tick % ODOM_EVERY == 0
+
+    def amcl_due(self, tick: int) -> bool:
+        """Whether an AMCL pose is due (1 Hz, on an odometry tick: AMCL's pose is at an odometry stamp); marks it
+        published."""
+        if self.odom_due(tick) and self.time - self._last_amcl >= AMCL_PERIOD_S - 1e-9:
             self._last_amcl = self.time
             return True
         return False

@@ -30,6 +30,7 @@ class TwinLink:
     """HTTP to one robot of one home in the twin: `base/homes/{home}/robots/{robot}/…` with a bearer token."""
 
     def __init__(self, url: str, token: str | None, home: str, robot: str, *, timeout_s: float = 5.0) -> None:
+        self._args = (url, token, home, robot, timeout_s)
         parts = urllib.parse.urlsplit(url)
         if parts.scheme != "http" or not parts.hostname:
             raise ValueError(f"twin URL must be http://host:port, not {url!r}")
@@ -40,6 +41,12 @@ class TwinLink:
         self._conn: http.client.HTTPConnection | None = None
         self._lock = threading.Lock()
         self.up: bool | None = None  # None until the first call
+
+    def another(self) -> TwinLink:
+        """A link of its own to the same robot (one connection each: a long-polling claim must not hold up
+        the state stream)."""
+        url, token, home, robot, timeout_s = self._args
+        return TwinLink(url, token, home, robot, timeout_s=timeout_s)
 
     def _request(self, method: str, path: str, body: Any = None, timeout_s: float | None = None) -> Any:
         data = json.dumps(body, separators=(",", ":")).encode() if body is not None else None

@@ -95,11 +95,11 @@ class JobRunner:
 
     def __init__(self, world: World, queue: CommandQueue, planner: Planner | None = None, *,
                  clock: Callable[[], float] = time.time,
-                 on_event: Callable[[str, dict[str, Any]], None] | None = None) -> None:
+                 before_start: Callable[[str, str], None] | None = None) -> None:
         self.world, self.queue, self._planner = world, queue, planner
         self.plan_lock = threading.Lock()
         self.clock = clock
-        self.on_event = on_event
+        self.before_start = before_start  # (home, robot): get the robot's current state into the queue
         self._jobs: dict[str, Job] = {}
         self._by_command: dict[str, str] = {}
         self._ids = itertools.count(1)
@@ -133,7 +133,8 @@ class JobRunner:
                 raise JobBusyError(f"robot {result.robot!r} is running job {busy[0].id}; cancel it or wait")
             job = Job(f"j{next(self._ids)}", home, result.robot, request, result, steps, self.clock())
             self._jobs[job.id] = job
-        self._emit(job, "started")
+        if self.before_start is not None:
+            self.before_start(home, job.robot)  # the first trajectory starts where the arm is
         self._advance(job)
         return job
 
@@ -239,7 +240,6 @@ class JobRunner:
             self.world.apply_changes(job.home, {oid: objects[oid] for oid in sorted(changed)})
         step.status, step.committed = "done", sorted(changed)
         step.reason = "robot reported every command done; effects committed"
-        self._emit(job, "step_done", step=job.current + 1, action=step.step.action, committed=step.committed)
 
     def _end(self, job: Job, status: str, reason: str) -> None:
         job.status, job.reason, job.finished_at = status, reason, self.clock()
@@ -249,8 +249,3 @@ class JobRunner:
             if s.status in ("pending", "running"):
                 s.status = "cancelled" if s.status == "pending" or status == "cancelled" else "failed"
                 s.reason = s.reason or f"job {status}"
-        self._emit(job, status, reason=reason)
-
-    def _emit(self, job: Job, what: str, **data: Any) -> None:
-        if self.on_event is not None:
-            self.on_event(job.home, {"job": job.id, "robot": job.robot, "event": what, **data})

@@ -40,9 +40,9 @@ def test_base_drives_to_goal_at_tiago_speed_and_amcl_is_1hz_with_noise() -> None
     steps, amcl = 0, []
     while sim.moving:
         sim.step(0.01)
-        steps += 1
-        if sim.amcl_due():
+        if sim.amcl_due(steps):
             amcl.append(sim.amcl_pose())
+        steps += 1
     assert steps >= 2.0 / BASE_LINEAR_M_S * 100
     here = sim.map_T_base
     assert math.hypot(here.x - 3.0, here.y - 2.0) < 0.011 and abs(here.yaw - math.pi / 2) < 0.011

@@ -80,14 +80,14 @@ class SimNode:
         js.name = list(sim.joints)
         js.position = list(sim.joints.values())
         self.pub_js.publish(js)
-        if tick % 2 == 0:
+        if sim.odom_due(tick):
             odom = Odometry()
             odom.header.stamp, odom.header.frame_id, odom.child_frame_id = stamp, "odom", "base_footprint"
             set_pose(odom.pose.pose, sim.odom_T_base)
             odom.twist.twist.linear.x, odom.twist.twist.angular.z = sim.velocity
             self.pub_odom.publish(odom)
             self.pub_tf.publish(TFMessage([transform(stamp, "odom", "base_footprint", sim.odom_T_base)]))
-        if sim.amcl_due():
+        if sim.amcl_due(tick):
             amcl_T_base = sim.amcl_pose()
             msg = PoseWithCovarianceStamped()
             msg.header.stamp, msg.header.frame_id = stamp, "map"
