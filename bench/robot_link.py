@@ -6,7 +6,8 @@
          robot state event, receipt time − the state's ROS stamp (publish → visible in the twin), and the
          CPU time of the bridge and the twin processes over the window (/proc/<pid>/stat)
   replay a 60 s, 100 Hz bag of the simulated robot (ROS 1 .bag written with rosbags) replayed with
-         --max-rate into the twin (PUT per state, as `semantic-twin replay-bag` does)
+         --max-rate into the twin (PUT per state, as `semantic-twin replay-bag` does): every state, and
+         at the twin's history rate (--hz 10: the twin stores 10 samples/s of a robot's state anyway)
 
 Every process binds 127.0.0.1. Targets: p99 ≤ 20 ms, bridge + twin CPU ≤ 30 % of one core, replay ≥ 20×.
 
@@ -56,6 +57,16 @@ def cpu_s(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / TICK_S
 
 
+def end(proc: subprocess.Popen) -> None:
+    """Terminate a process this bench started (kill it if it lingers)."""
+    proc.terminate()
+    try:
+        proc.wait(timeout=10)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
+
+
 def wait_http(port: int, path: str, proc: subprocess.Popen, timeout_s: float = 120.0) -> None:
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
@@ -74,9 +85,10 @@ def wait_http(port: int, path: str, proc: subprocess.Popen, timeout_s: float = 1
 
 def start_twin(tmp: Path) -> tuple[subprocess.Popen, int]:
     port = free_port()
-    exe = Path(sys.executable).parent / "semantic-twin"
-    proc = subprocess.Popen([str(exe), "serve", "--data", str(tmp / "data"), "--port", str(port), "--token", TOKEN],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}  # this checkout's code, whatever the venv has installed
+    proc = subprocess.Popen([sys.executable, "-m", "semantic_twin.cli", "serve", "--data", str(tmp / "data"),
+                             "--port", str(port), "--token", TOKEN],
+                            env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     wait_http(port, f"/homes/{HOME}/robots/tiago/state", proc)
     return proc, port
 
@@ -92,7 +104,7 @@ class EventFollower(threading.Thread):
         self.stop = False
 
     def run(self) -> None:
-        conn = http.client.HTTPConnection("127.0.0.1", self.port, timeout=30)
+        self.conn = conn = http.client.HTTPConnection("127.0.0.1", self.port, timeout=30)
         conn.request("GET", f"/homes/{HOME}/events", headers={"Accept": "text/event-stream"})
         resp = conn.getresponse()
         while not self.stop:
@@ -148,6 +160,7 @@ def bench_live(tmp: Path, duration_s: float) -> dict[str, Any]:
         wall = time.monotonic() - t0
         cpu = {k: (cpu_s(p.pid) - c0[k]) / wall * 100 for k, p in (("bridge", bridge), ("twin", twin))}
         follower.stop = True
+        follower.conn.sock.shutdown(socket.SHUT_RDWR)
         lat = follower.latencies
         if not lat:
             raise SystemExit(f"no robot state events came through; bridge log:\n{(tmp / 'bridge.log').read_text()[-2000:]}")
@@ -156,11 +169,8 @@ def bench_live(tmp: Path, duration_s: float) -> dict[str, Any]:
                                "p99": percentile(lat, 0.99) * 1e3, "max": max(lat) * 1e3},
                 "cpu_percent": {**cpu, "bridge+twin": cpu["bridge"] + cpu["twin"]}}
     finally:
-        for p in reversed(procs):
-            p.terminate()
-            p.wait(timeout=10)
-        twin.terminate()
-        twin.wait(timeout=10)
+        for p in [*reversed(procs), twin]:
+            end(p)
 
 
 def bench_replay(tmp: Path, bag_s: float) -> dict[str, Any]:
@@ -173,15 +183,18 @@ def bench_replay(tmp: Path, bag_s: float) -> dict[str, Any]:
     t0 = time.perf_counter()
     n = record(bag, sim, bag_s, start_s=time.time() - bag_s - 10, script=script)
     write_s = time.perf_counter() - t0
-    twin, port = start_twin(tmp / "replay")
-    try:
-        link = TwinLink(f"http://127.0.0.1:{port}", TOKEN, HOME, "tiago")
-        stats = replay(bag, link.put_state, rate=None)
-    finally:
-        twin.terminate()
-        twin.wait(timeout=10)
-    return {"bag_s": bag_s, "messages": n, "bag_mb": bag.stat().st_size / 1e6, "write_s": write_s,
-            "states": stats.states, "replay_wall_s": stats.wall_s, "speedup": stats.speedup}
+    out: dict[str, Any] = {"bag_s": bag_s, "messages": n, "bag_mb": bag.stat().st_size / 1e6, "write_s": write_s}
+    for name, hz in (("every_state", None), ("history_rate_10hz", 10.0)):
+        sub = tmp / f"replay-{name}"
+        sub.mkdir()
+        twin, port = start_twin(sub)
+        try:
+            link = TwinLink(f"http://127.0.0.1:{port}", TOKEN, HOME, "tiago")
+            stats = replay(bag, link.put_state, rate=None, max_hz=hz)
+        finally:
+            end(twin)
+        out[name] = {"states": stats.states, "wall_s": stats.wall_s, "speedup": stats.speedup}
+    return out
 
 
 def main() -> int:
@@ -192,14 +205,13 @@ def main() -> int:
     args = parser.parse_args()
     with tempfile.TemporaryDirectory(prefix="bench-robot-link-") as d:
         tmp = Path(d)
-        (tmp / "replay").mkdir()
         live = bench_live(tmp, args.duration)
         rep = bench_replay(tmp, args.bag_s)
     lat, cpu = live["latency_ms"], live["cpu_percent"]
     print(f"Robot link bench: sim-robot (100 Hz joint states + 50 Hz odometry) → rosmaster → ros1-bridge → "
           f"semantic-twin serve, {live['duration_s']:.1f} s; replay of a {rep['bag_s']:.0f} s bag")
-    print(f"{'measure':<44} {'value':>10}  target")
-    print(f"{'-' * 44} {'-' * 10}  ------")
+    print(f"{'measure':<46} {'value':>10}  target")
+    print(f"{'-' * 46} {'-' * 10}  ------")
     rows = [("states visible in the twin (per s)", f"{live['states_per_s']:.1f}", ""),
             ("publish → visible p50 (ms)", f"{lat['p50']:.2f}", ""),
             ("publish → visible p95 (ms)", f"{lat['p95']:.2f}", ""),
@@ -210,11 +222,15 @@ def main() -> int:
             ("CPU bridge + twin (% of one core)", f"{cpu['bridge+twin']:.1f}",
              f"≤ 30: {'PASS' if cpu['bridge+twin'] <= 30 else 'FAIL'}"),
             (f"bag: {rep['messages']} messages, {rep['bag_mb']:.1f} MB, written (s)", f"{rep['write_s']:.2f}", ""),
-            (f"bag replay --max-rate: {rep['states']} states (s)", f"{rep['replay_wall_s']:.2f}", ""),
-            ("bag replay speed (× real time)", f"{rep['speedup']:.1f}",
-             f"≥ 20: {'PASS' if rep['speedup'] >= 20 else 'FAIL'}")]
+            (f"replay --max-rate: {rep['every_state']['states']} states (s)", f"{rep['every_state']['wall_s']:.2f}", ""),
+            ("replay --max-rate speed (× real time)", f"{rep['every_state']['speedup']:.1f}",
+             f"≥ 20: {'PASS' if rep['every_state']['speedup'] >= 20 else 'FAIL'}"),
+            (f"replay --max-rate --hz 10: {rep['history_rate_10hz']['states']} states (s)",
+             f"{rep['history_rate_10hz']['wall_s']:.2f}", ""),
+            ("replay --max-rate --hz 10 speed (× real time)", f"{rep['history_rate_10hz']['speedup']:.1f}",
+             f"≥ 20: {'PASS' if rep['history_rate_10hz']['speedup'] >= 20 else 'FAIL'}")]
     for name, value, target in rows:
-        print(f"{name:<44} {value:>10}  {target}")
+        print(f"{name:<46} {value:>10}  {target}")
     if args.json is not None:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps({"live": live, "replay": rep}, indent=2))

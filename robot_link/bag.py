@@ -69,10 +69,16 @@ def messages(path: Path, topics: tuple[str, ...]) -> Iterator[tuple[str, int, An
 
 
 def replay(path: Path, send: Callable[[dict[str, Any]], None], *, topics: Topics = Topics(),
-           rate: float | None = 1.0) -> ReplayStats:
-    """Send the robot's state after each message that changes it; `rate` × real time, or as fast as possible (None)."""
+           rate: float | None = 1.0, max_hz: float | None = None) -> ReplayStats:
+    """Send the robot's state as the bridge would (paced by joint states); `rate` × real time, or as fast as
+    possible (None); with max_hz, at most max_hz states per second of bag time (and always the last one)."""
     if rate is not None and not rate > 0:
         raise BagError("--rate must be positive")
+    if max_hz is not None and not max_hz > 0:
+        raise BagError("--hz must be positive")
+    gap = 1.0 / max_hz if max_hz else 0.0
+    sent_at = -float("inf")
+    held: dict[str, Any] | None = None
     state = RobotState(topics)
     n_msgs = n_states = 0
     first: int | None = None
@@ -88,9 +94,17 @@ def replay(path: Path, send: Callable[[dict[str, Any]], None], *, topics: Topics
                 time.sleep(ahead)
         if state.on(topic, msg):
             out = state.message()
-            if out is not None:
+            if out is None:
+                continue
+            if out["time"] - sent_at >= gap - 1e-4:  # stamps near 1.7e9 s resolve to ~0.2 µs
                 send(out)
                 n_states += 1
+                sent_at, held = out["time"], None
+            else:
+                held = out
+    if held is not None:
+        send(held)
+        n_states += 1
     return ReplayStats(n_msgs, n_states, (first or 0) * 1e-9, last * 1e-9, time.perf_counter() - wall0)
 
 
@@ -107,12 +121,15 @@ def main(argv: list[str] | None = None) -> int:
     pace = parser.add_mutually_exclusive_group()
     pace.add_argument("--rate", type=float, default=1.0, help="playback speed, × real time (default 1)")
     pace.add_argument("--max-rate", action="store_true", help="as fast as the twin takes it")
+    parser.add_argument("--hz", type=float, default=None,
+                        help="send at most this many states per second of bag time (default: every one)")
     topic_args(parser)
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s replay-bag %(levelname)s %(message)s")
     twin = TwinLink(args.twin, args.token, args.home, args.robot)
     try:
-        stats = replay(args.file, twin.put_state, topics=topics_from(args), rate=None if args.max_rate else args.rate)
+        stats = replay(args.file, twin.put_state, topics=topics_from(args), rate=None if args.max_rate else args.rate,
+                       max_hz=args.hz)
     except BagError as exc:
         print(f"semantic-twin replay-bag: {exc}", file=sys.stderr)
         return 2

@@ -30,13 +30,26 @@ def test_recorded_bag_replays_with_bag_times(tmp_path: Path, name: str) -> None:
     path = tmp_path / name if name.endswith(".bag") else next((tmp_path / "run").glob(f"*{Path(name).suffix}"))
     states: list[dict] = []
     stats = replay(path, states.append, rate=None)
-    assert stats.messages == n and stats.states == len(states) > 300
+    # one state per joint state, from the first AMCL pose on (the first joint state comes before it)
+    assert stats.messages == n and stats.states == len(states) == 299
     times = [s["time"] for s in states]
     assert times == sorted(times) and times[0] >= START and math.isclose(times[-1], START + 3.0, abs_tol=1e-6)
     last = states[-1]
     assert last["joints"]["arm_1_joint"] == pytest.approx(1.5)
     assert (last["base"]["x"], last["base"]["y"], last["base"]["yaw"]) == pytest.approx(
         (sim.map_T_base.x, sim.map_T_base.y, sim.map_T_base.yaw), abs=1e-6)
+
+
+def test_replay_at_most_hz_keeps_the_last_state(tmp_path: Path) -> None:
+    sim = SimTiago.at(urdf_limits(tiago_urdf()), Pose2D(1.0, 2.0, 0.0))
+    record(tmp_path / "run.bag", sim, 3.0, start_s=START, script=drive)
+    every: list[dict] = []
+    replay(tmp_path / "run.bag", every.append, rate=None)
+    some: list[dict] = []
+    replay(tmp_path / "run.bag", some.append, rate=None, max_hz=10.0)
+    times = [s["time"] for s in some]
+    assert len(some) == 31 and all(b - a >= 0.1 - 1e-4 for a, b in zip(times[:-2], times[1:-1]))
+    assert some[-1] == every[-1]
 
 
 def test_replay_paces_to_the_rate(tmp_path: Path) -> None:
