@@ -132,6 +132,8 @@ class StateSender:
                 if self._stop:
                     return
                 state, self._pending = self._pending, None
+            if state is None:
+                continue
             try:
                 self._send(state)
                 self.sent += 1

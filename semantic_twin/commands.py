@@ -117,6 +117,8 @@ def parse_command(body: Any) -> tuple[str, dict[str, Any], float, dict[str, floa
     timeout = _number(body["timeout_s"], "timeout_s") if body.get("timeout_s") is not None else None
     if timeout is not None and not 0 < timeout <= 3600:
         raise InvalidCommandError("timeout_s must be in (0, 3600]")
+    norm: dict[str, Any]
+    duration: float
     if kind in TRAJECTORY_KINDS:
         t = body.get("trajectory")
         if not isinstance(t, Mapping) or not isinstance(t.get("joint_names"), list) or not isinstance(t.get("points"), list):
@@ -126,7 +128,8 @@ def parse_command(body: Any) -> tuple[str, dict[str, Any], float, dict[str, floa
             raise InvalidCommandError("trajectory.joint_names must be distinct joint names")
         if not 1 <= len(t["points"]) <= MAX_POINTS:
             raise InvalidCommandError(f"a trajectory has 1 to {MAX_POINTS} points")
-        points, previous = [], -1.0
+        points: list[dict[str, Any]] = []
+        previous = -1.0
         for i, p in enumerate(t["points"]):
             if not isinstance(p, Mapping) or set(p) - {"positions", "time_from_start"}:
                 raise InvalidCommandError(f"trajectory.points[{i}] is {{positions, time_from_start}}")
@@ -163,7 +166,7 @@ def parse_command(body: Any) -> tuple[str, dict[str, Any], float, dict[str, floa
             if _number(v, f"tolerance.{k}") <= 0:
                 raise InvalidCommandError(f"tolerance.{k} must be positive")
             tol[k] = float(v)
-    return kind, norm, duration, tol, timeout
+    return str(kind), norm, duration, tol, timeout
 
 
 class CommandQueue:
@@ -215,7 +218,7 @@ class CommandQueue:
                 raise UnknownCommandError(f"no command {cid!r} for robot {robot!r} in home {home!r}")
             return c
 
-    def list(self, home: str, robot: str, status: str | None = None) -> list[Command]:
+    def of_robot(self, home: str, robot: str, status: str | None = None) -> list[Command]:
         """The robot's commands, oldest first, optionally of one status."""
         if status is not None and status not in STATUSES:
             raise InvalidCommandError(f"unknown status {status!r}; statuses: {', '.join(STATUSES)}")

@@ -67,6 +67,10 @@ class WriteConflictError(StoreError):
     """Another writer changed the graph between reading it and writing to it; nothing was written."""
 
 
+class AddressInUseError(TwinError):
+    """The host and port a server was asked to listen on are taken or cannot be bound."""
+
+
 class InvalidCommandError(TwinError):
     """A robot command of an unknown kind, or with a malformed trajectory, goal or tolerance."""
 

@@ -6,6 +6,7 @@ import subprocess
 from collections.abc import Iterator
 
 import pytest
+from ros import rosmaster  # noqa: F401 (the fixture of the ROS 1 tests)
 from servers import free_port, oxigraph_binary, wait_http
 
 from semantic_twin.ontology import Ontology
@@ -54,3 +55,8 @@ def lab(world: World) -> World:
     """A World holding the paper lab."""
     world.load_bundled_scene("paper_lab")
     return world
+
+
+def pytest_addoption(parser: pytest.Parser) -> None:
+    parser.addoption("--soak", action="store_true", default=False,
+                     help="run the long variants of the stress tests (e.g. 30 SIGKILL rounds instead of 3)")

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import httpx
 from api_fixtures import AUTH, TOKEN, UvicornThread, stop
-from ros import TESTS, Master, rosmaster  # noqa: F401 (rosmaster: the fixture)
+from ros import TESTS, Master
 
 from api.app import create_app
 from robot_link.tiago import tiago_urdf
@@ -34,7 +34,7 @@ def twin_on(world: World, port: int) -> UvicornThread:
     return server
 
 
-def test_bridge_publishes_twin_commands_and_reconnects(rosmaster: Master, tmp_path: Path, ontology) -> None:  # type: ignore[no-untyped-def]  # noqa: F811
+def test_bridge_publishes_twin_commands_and_reconnects(rosmaster: Master, tmp_path: Path, ontology) -> None:  # type: ignore[no-untyped-def]
     world = World.open(None, ontology=ontology)
     world.load_bundled_scene("paper_lab")
     server = UvicornThread(create_app(world, token=TOKEN)).__enter__()

@@ -41,7 +41,7 @@ def test_bad_commands_are_refused_and_queue_nothing(body: dict, match: str) -> N
     q = CommandQueue()
     with pytest.raises(InvalidCommandError, match=match):
         q.submit("h", "tiago", body)
-    assert q.list("h", "tiago") == []
+    assert q.of_robot("h", "tiago") == []
 
 
 def test_trajectory_is_done_when_the_reported_state_reaches_it_after_its_duration() -> None:

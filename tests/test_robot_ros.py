@@ -7,7 +7,7 @@ import math
 from pathlib import Path
 
 from api_fixtures import stop
-from ros import TESTS, Master, rosmaster  # noqa: F401 (rosmaster: the fixture)
+from ros import TESTS, Master
 
 from robot_link.tiago import tiago_urdf
 
