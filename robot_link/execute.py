@@ -80,7 +80,7 @@ def execute(world: World, home: str, request: TaskRequest, *, robot_id: str = "t
 
 def execution_report(ex: Execution) -> str:
     """The executed job as text: each step with its commands and what it committed, then the consistency."""
-    from semantic_twin.report import table
+    from semantic_twin.app.report import table
 
     job = ex.runner.as_dict(ex.job)
     rows = [(str(i), s["action"] + (f" {s['object']}" if s.get("object") else ""), s["status"],
@@ -90,10 +90,10 @@ def execution_report(ex: Execution) -> str:
     worst = max((e["max"] for t in r["trajectories"] for e in t["joints"].values()), default=0.0)
     lag = max((t["lag_s"] for t in r["trajectories"]), default=0.0)
     base = max((b["position_error_m"] for b in r["base"]), default=0.0)
-    end = ex.states[-1]["time"] if ex.states else 0.0
+    span = ex.states[-1]["time"] - ex.states[0]["time"] if ex.states else 0.0
     return "\n".join([
         f"Executed {job['task']}({job['object']}) on the simulated TIAGo: {job['status']} ({job['reason']}), "
-        f"{end:.1f} s of robot time, {len(ex.states)} states to the twin",
+        f"{span:.1f} s of robot time, {len(ex.states)} states to the twin",
         table(["#", "step", "status", "commands", "committed to the twin"], rows),
         f"consistency: {'within' if r['within_tolerance'] else 'OUTSIDE'} tolerance; worst joint error "
         f"{worst * 1000:.1f} mrad, lag {lag * 1000:.0f} ms, base goal error {base * 1000:.1f} mm"
