@@ -56,3 +56,12 @@ def test_pick_step_commits_held_only_after_the_hand_closed(lab: World) -> None:
 def test_infeasible_task_is_refused_with_the_feasibility_reason(lab: World) -> None:
     with pytest.raises(TaskRefusedError, match="infeasible: .*pot"):
         execute(lab, "paper_lab", TaskRequest("heat", "pot", appliance="microwave"))
+
+
+def test_the_demo_executes_heat_cup(capsys: pytest.CaptureFixture[str], tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from semantic_twin.app.cli import main
+
+    assert main(["demo", "--no-rrd", "--data", str(tmp_path / "data")]) == 0
+    out = capsys.readouterr().out
+    assert "Executed heat(cup) on the simulated TIAGo: done (all 7 steps done)" in out
+    assert "consistency: within tolerance" in out
