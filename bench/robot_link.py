@@ -86,7 +86,7 @@ def wait_http(port: int, path: str, proc: subprocess.Popen, timeout_s: float = 1
 def start_twin(tmp: Path) -> tuple[subprocess.Popen, int]:
     port = free_port()
     env = {**os.environ, "PYTHONPATH": str(ROOT)}  # this checkout's code, whatever the venv has installed
-    proc = subprocess.Popen([sys.executable, "-m", "semantic_twin.cli", "serve", "--data", str(tmp / "data"),
+    proc = subprocess.Popen([sys.executable, "-m", "semantic_twin.app.cli", "serve", "--data", str(tmp / "data"),
                              "--port", str(port), "--token", TOKEN],
                             env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     wait_http(port, f"/homes/{HOME}/robots/tiago/state", proc)
