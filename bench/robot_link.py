@@ -38,7 +38,7 @@ from robot_link.launch import node_command, ros_env, ros_missing  # noqa: E402
 from robot_link.record import record  # noqa: E402
 from robot_link.sim import Pose2D, SimTiago  # noqa: E402
 from robot_link.tiago import ARM_JOINTS, tiago_urdf, urdf_limits  # noqa: E402
-from robot_link.twin import TwinLink  # noqa: E402
+from robot_link.twin import TwinLink, partial  # noqa: E402
 
 TOKEN = "bench-token"
 HOME = "paper_lab"
@@ -190,7 +190,7 @@ def bench_replay(tmp: Path, bag_s: float) -> dict[str, Any]:
         twin, port = start_twin(sub)
         try:
             link = TwinLink(f"http://127.0.0.1:{port}", TOKEN, HOME, "tiago")
-            stats = replay(bag, link.put_state, rate=None, max_hz=hz)
+            stats = replay(bag, partial(link.put_state), rate=None, max_hz=hz)
         finally:
             end(twin)
         out[name] = {"states": stats.states, "wall_s": stats.wall_s, "speedup": stats.speedup}

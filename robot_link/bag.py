@@ -110,7 +110,7 @@ def replay(path: Path, send: Callable[[dict[str, Any]], None], *, topics: Topics
 
 def main(argv: list[str] | None = None) -> int:
     from .ros1.args import topic_args, topics_from
-    from .twin import TwinLink
+    from .twin import TwinLink, partial
 
     parser = argparse.ArgumentParser(prog="semantic-twin replay-bag", description=__doc__)
     parser.add_argument("file", type=Path, help="a ROS 1 .bag, a ROS 2 .mcap / .db3, or a ROS 2 bag directory")
@@ -128,7 +128,7 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO, format="%(asctime)s replay-bag %(levelname)s %(message)s")
     twin = TwinLink(args.twin, args.token, args.home, args.robot)
     try:
-        stats = replay(args.file, twin.put_state, topics=topics_from(args), rate=None if args.max_rate else args.rate,
+        stats = replay(args.file, partial(twin.put_state), topics=topics_from(args), rate=None if args.max_rate else args.rate,
                        max_hz=args.hz)
     except BagError as exc:
         print(f"semantic-twin replay-bag: {exc}", file=sys.stderr)

@@ -14,7 +14,7 @@ from typing import Any
 from .pose import BaseTracker
 from .sim import RATE_HZ, CommandError, Pose2D, SimTiago
 from .tiago import CONTROLLER_OF_KIND, tiago_urdf, urdf_limits
-from .twin import StateSender, TwinLink, TwinRefused, TwinUnavailable
+from .twin import StateSender, TwinLink, TwinRefused, TwinUnavailable, partial
 
 log = logging.getLogger("robot_link.inprocess")
 
@@ -59,7 +59,7 @@ class SimRobot:
 def run(robot: SimRobot, twin: TwinLink, *, speed: float = 1.0, stop: threading.Event | None = None) -> None:
     """Step at 100 Hz, stream the state, and apply claimed commands, until `stop` is set."""
     stop = stop or threading.Event()
-    sender = StateSender(twin.another().put_state)
+    sender = StateSender(partial(twin.another().put_state))
     lock = threading.Lock()
 
     def commands() -> None:

@@ -97,3 +97,26 @@ def test_robot_state_merges_topics_into_the_twin_message() -> None:
     assert msg["time"] == 10.5 and msg["joints"] == {"arm_1_joint": 0.5, "torso_lift_joint": 0.1}
     assert msg["base"] == pytest.approx({"x": 1.0, "y": 2.0, "yaw": 0.0})  # first odometry came after AMCL: no move
     assert not s.on("/unrelated", js)
+
+
+def test_partial_sender_puts_what_changed_and_everything_after_a_failure() -> None:
+    from robot_link.twin import TwinUnavailable, partial
+
+    got: list[dict] = []
+    fail = [False]
+
+    def put(msg: dict) -> None:
+        if fail[0]:
+            raise TwinUnavailable("down")
+        got.append(msg)
+    send = partial(put)
+    base = {"x": 1.0, "y": 2.0, "yaw": 0.0}
+    send({"time": 1.0, "joints": {"a": 1.0, "b": 2.0}, "base": base})
+    send({"time": 2.0, "joints": {"a": 1.5, "b": 2.0}, "base": base})
+    fail[0] = True
+    with pytest.raises(TwinUnavailable):
+        send({"time": 3.0, "joints": {"a": 1.5, "b": 2.5}, "base": base})
+    fail[0] = False
+    send({"time": 4.0, "joints": {"a": 1.5, "b": 2.5}, "base": base})
+    assert got == [{"time": 1.0, "joints": {"a": 1.0, "b": 2.0}, "base": base}, {"time": 2.0, "joints": {"a": 1.5}},
+                   {"time": 4.0, "joints": {"a": 1.5, "b": 2.5}, "base": base}]

@@ -20,7 +20,7 @@ from trajectory_msgs.msg import JointTrajectory
 from ..sim import Pose2D
 from ..state import RobotState
 from ..tiago import CONTROLLER_OF_KIND, Topics
-from ..twin import StateSender, TwinLink, TwinRefused, TwinUnavailable
+from ..twin import StateSender, TwinLink, TwinRefused, TwinUnavailable, partial
 from .convert import goal, joint_trajectory
 from .master import master_up, restart_when_master_returns, start_node
 from .args import topic_args, topics_from
@@ -37,7 +37,7 @@ class Bridge:
         self.twin, self.topics = twin, topics
         self.state = RobotState(topics)
         self.lock = threading.Lock()
-        self.sender = StateSender(twin.another().put_state)
+        self.sender = StateSender(partial(twin.another().put_state))
         self.in_flight: set[str] = set()
         types = {topics.joint_states: JointState, topics.odom: Odometry, topics.amcl_pose: PoseWithCovarianceStamped,
                  topics.tf: TFMessage}
