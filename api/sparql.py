@@ -8,7 +8,7 @@ scoped to some homes queries only those homes (and the ontology): naming another
 from __future__ import annotations
 
 import asyncio
-from typing import Any, Optional
+from typing import Optional
 
 from fastapi import APIRouter, FastAPI, Query, Request
 from fastapi.responses import Response
@@ -21,11 +21,20 @@ from semantic_twin.world import World, with_prefixes
 
 from .auth import Auth, Principal
 from .errors import ApiError, error_response, error_responses, exception_response
+from .objects import json_response
 from .query_runner import QueryJob, QueryRunner
 from .sparql_protocol import (FORM, GRAPH_TYPES, RESULT_TYPES, NotAcceptable, Operation, ProtocolError,
                               QueryDataset, parse_operation, query_dataset, update_target)
 
 _ONTOLOGY = [codec.ONTOLOGY_GRAPH, codec.INFERRED_GRAPH]
+
+
+async def _guard(text: str, limits: QueryLimits) -> None:
+    """`sparql_guard.check`, off the event loop for long texts (lexing 1 MiB takes most of a second)."""
+    if len(text) > 10_000:
+        await asyncio.to_thread(sparql_guard.check, text, limits)
+    else:
+        sparql_guard.check(text, limits)
 
 
 async def _operation(request: Request, kind: str) -> Operation:
@@ -65,14 +74,21 @@ def confine(who: Principal, text: str, ds: QueryDataset) -> QueryDataset:
     return QueryDataset(None, default, named)
 
 
-def _job(world: World, text: str, ds: QueryDataset, accept: str | None) -> QueryJob:
+def base_iri(request: Request, home: str | None) -> str:
+    """The base IRI of an operation: the home's IRI (as a namespace, so <cup> is its cup) or the endpoint URL."""
+    return codec.home_iri(home) + "/" if home is not None else str(request.url.replace(query="", fragment=""))
+
+
+def _job(world: World, text: str, ds: QueryDataset, accept: str | None, base: str) -> QueryJob:
     default, named = ds.default_graph, ds.named_graphs
     if ds.home is not None:
         world.home_label(ds.home)  # UnknownHomeError for a home that does not exist
         default = [codec.home_iri(ds.home), *_ONTOLOGY]
     elif named is not None and default is None:
         default = []  # SPARQL 1.1 Protocol §2.1.4: named-graph-uri alone → empty default graph
-    return QueryJob(with_prefixes(text), default, named, accept)
+    elif default is not None and named is None:
+        named = []  # and default-graph-uri alone → no named graphs
+    return QueryJob(f"BASE <{base}>\n" + with_prefixes(text), default, named, accept)
 
 
 def install_sparql(app: FastAPI, world: World, runner: QueryRunner, auth: Auth, *, default_home: str,
@@ -84,9 +100,11 @@ def install_sparql(app: FastAPI, world: World, runner: QueryRunner, auth: Auth, 
         try:
             who = auth.reader(request)
             op = await _operation(request, "query")
-            sparql_guard.check(op.text, limits)
-            ds = confine(who, op.text, query_dataset(op))
-            body, media = await runner.run(_job(world, op.text, ds, request.headers.get("accept")))
+            await _guard(op.text, limits)
+            protocol_ds = query_dataset(op)
+            ds = confine(who, op.text, protocol_ds)
+            base = base_iri(request, protocol_ds.home)
+            body, media = await runner.run(_job(world, op.text, ds, request.headers.get("accept"), base))
         except ProtocolError as exc:
             return error_response(exc.status, exc.error, exc.detail)
         except NotAcceptable as exc:
@@ -121,7 +139,7 @@ def install_sparql(app: FastAPI, world: World, runner: QueryRunner, auth: Auth, 
                          home: Optional[str] = Query(None, description="default graph = this home + the ontology")
                          ) -> Response:
         """SPARQL 1.1 query by GET. SELECT/ASK: JSON (default), XML, CSV, TSV; CONSTRUCT/DESCRIBE: Turtle
-        (default), N-Triples, JSON-LD, chosen by `Accept` (q-values honoured). Without `default-graph-uri` or
+        (default), N-Triples, JSON-LD, RDF/XML, chosen by `Accept` (q-values honoured). Without `default-graph-uri` or
         `home` the default graph is the union of all graphs (a scoped token's: its homes and the ontology)."""
         return await run_query(request)
 
@@ -152,14 +170,15 @@ def install_sparql(app: FastAPI, world: World, runner: QueryRunner, auth: Auth, 
             op = await _operation(request, "update")
             target = update_target(op, default_home)
             auth.require(request, "write", target)
-            sparql_guard.check(op.text, limits)
+            await _guard(op.text, limits)
             async with update_lock:
-                changed = await asyncio.get_running_loop().run_in_executor(None, _update, world, op.text, target)
+                text = f"BASE <{base_iri(request, op.values('home')[0] if op.values('home') else None)}>\n" + op.text
+                changed = await asyncio.get_running_loop().run_in_executor(None, _update, world, text, target)
         except ProtocolError as exc:
             return error_response(exc.status, exc.error, exc.detail)
         except (TwinError, ApiError) as exc:
             return exception_response(exc)
-        return Response(_json({"home": target, "changed": changed}), media_type="application/json")
+        return json_response({"home": target, "changed": changed})
 
     app.include_router(router)
     # The hot path: a plain Starlette route placed before the documented FastAPI routes, so that
@@ -174,12 +193,6 @@ def _update(world: World, text: str, home: str) -> list[str]:
     except RuntimeError as exc:
         # pyoxigraph's evaluation errors (DROP GRAPH of a missing graph, a failing operation in a sequence)
         raise InvalidQueryError(f"SPARQL update failed: {exc}") from None
-
-
-def _json(data: Any) -> bytes:
-    import json
-
-    return json.dumps(data, separators=(",", ":")).encode()
 
 
 __all__ = ["confine", "install_sparql"]

@@ -14,6 +14,7 @@ and `rdflib` (in-memory Graph, small sizes only). Every engine must return the s
 
     python bench/kb.py --sizes 1000,10000 --json bench/results/kb.json
     python bench/kb.py                      # 1k, 10k, 100k
+    python bench/kb.py --sizes 1000,10000 --move-only   # world.move alone, 3 runs per size
 """
 
 from __future__ import annotations
@@ -308,6 +309,11 @@ def run_size(size: int, args: argparse.Namespace, onto: Ontology, tmp: Path) -> 
     nt = export_nt(world, HOME)
     n_triples = nt.count(b"\n")
     x0 = world.get(HOME, MOVER).pose.x
+    if args.move_only:  # the durable write path alone, e.g. before and after a change to World.move
+        for _ in range(args.move_repeats):
+            results.append(bench_move(KbApi(world, HOME), size, args.moves, args.budget, x0))
+        world.close()
+        return results
 
     kb = KbApi(world, HOME)
     sp = KbSparql(world, HOME)
@@ -339,8 +345,7 @@ def run_size(size: int, args: argparse.Namespace, onto: Ontology, tmp: Path) -> 
 
     moves = args.moves
     results.append(bench_move(kb, size, moves, args.budget, x0))
-    if size <= args.sparql_update_max:  # world.sparql_update copies the whole home per call
-        results.append(bench_move(sp, size, moves, args.budget, x0))
+    results.append(bench_move(sp, size, moves, args.budget, x0))
     results.append(bench_move(owl, size, moves, args.budget, x0))
     if rdf is not None:
         results.append(bench_move(rdf, size, moves, args.budget, x0))
@@ -402,6 +407,13 @@ def targets(results: list[Result]) -> list[str]:
         if r:
             out.append(f"- kb durable moves at {s} objects: {r.per_s:,.0f}/s (target ≥ 2,000) — "
                        f"{'met' if r.per_s >= 2000 else 'MISSED'}")
+    sp = {s: by[("kb-sparql", s, "move")].median_ms for s in sizes if ("kb-sparql", s, "move") in by}
+    if mid in sp:
+        out.append(f"- kb-sparql one-object update at {mid} objects: {sp[mid]:.2f} ms median (target ≤ 20 ms) — "
+                   f"{'met' if sp[mid] <= 20 else 'MISSED'}")
+    if 1000 in sp and 100000 in sp:
+        ratio = sp[100000] / sp[1000]
+        out.append(f"- kb-sparql update at 100k vs 1k: {ratio:.2f}× (target ≤ 2×) — {'met' if ratio <= 2 else 'MISSED'}")
     big = max(sizes)
     r = by[("kb", big, "load")]
     goal = "target ≤ 10 s at 100k" if big >= 100000 else "100k not run"
@@ -417,9 +429,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--moves", type=int, default=500, help="move-one-object updates per engine")
     ap.add_argument("--budget", type=float, default=5.0, help="stop repeating a query or move after this many s")
     ap.add_argument("--rdflib-max", type=int, default=10000, help="largest size run on rdflib (repeat 1)")
-    ap.add_argument("--sparql-update-max", type=int, default=10000,
-                    help="largest size at which kb-sparql moves (world.sparql_update, ~13 s a call at 10k) run")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--move-only", action="store_true", help="only load the homes and time world.move")
+    ap.add_argument("--move-repeats", type=int, default=3, help="with --move-only: move runs per size")
     ap.add_argument("--json", type=Path, help="write the rows as a JSON list here")
     args = ap.parse_args(argv)
     sizes = [int(s) for s in args.sizes.split(",") if s.strip()]
