@@ -2,8 +2,8 @@
 
 Routers: api/objects.py (homes, objects, planning), api/sparql.py (SPARQL 1.1 Protocol),
 api/tasks.py (feasibility, simulation), api/robots.py (robot state, telemetry WebSocket),
-api/events.py (the change stream, object history). Bounds on clients: api/limits.py; who may do what:
-api/auth.py; every error answer: api/errors.py.
+api/events.py (the change stream, object history), api/robots_commands.py (robot commands, task
+execution). Bounds on clients: api/limits.py; who may do what: api/auth.py; every error answer: api/errors.py.
 """
 
 from __future__ import annotations
@@ -24,6 +24,7 @@ from .limits import AnonymousLimit, BodyGuard, Limits
 from .objects import objects_router
 from .query_runner import make_runner
 from .robots import robots_router
+from .robots_commands import robot_commands_router
 from .sparql import install_sparql
 from .tasks import tasks_router
 
@@ -75,6 +76,7 @@ def create_app(world: World, *, token: str | None, auth_reads: bool = False, que
     app.include_router(tasks_router(world, auth, default_home=default_home))
     app.include_router(robots_router(world, auth, default_home=default_home))
     app.include_router(events_router(world, auth, default_home=default_home))
+    app.include_router(robot_commands_router(world, auth, default_home=default_home))
 
     # Outermost last: Host check, then anonymous concurrency, then the body read.
     app.add_middleware(BodyGuard, limits=limits)

@@ -77,3 +77,11 @@ class WriteConflictError(StoreError):
 
 class AddressInUseError(TwinError):
     """The host and port a server was asked to listen on are taken or cannot be bound."""
+
+
+class InvalidCommandError(TwinError):
+    """A robot command of an unknown kind, or with a malformed trajectory, goal or tolerance."""
+
+
+class UnknownCommandError(UnknownObjectError):
+    """A command or job id the twin does not know."""

@@ -6,6 +6,7 @@ import subprocess
 from collections.abc import Iterator
 
 import pytest
+from ros import rosmaster  # noqa: F401 (the fixture of the ROS 1 tests)
 from servers import free_port, oxigraph_binary, start_virtuoso, wait_http
 
 from semantic_twin.ontology import Ontology
