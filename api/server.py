@@ -130,6 +130,16 @@ def run(args: argparse.Namespace, extensions: Sequence[Extension] = ()) -> int:
     return 0
 
 
+def _positive(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        n = 0
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, not {text!r}")
+    return n
+
+
 def add_arguments(serve: argparse.ArgumentParser) -> None:
     """The hardening options of `semantic-twin serve` (docs/api.md, "Limits and security")."""
     serve.add_argument("--tokens", default=None, metavar="FILE",
@@ -138,12 +148,12 @@ def add_arguments(serve: argparse.ArgumentParser) -> None:
                        help="also accept this Host header (a loopback server accepts only 127.0.0.1, localhost, ::1)")
     serve.add_argument("--sparql-service-allow", action="append", default=[], metavar="URL",
                        help="allow SERVICE and LOAD to reach this endpoint (exact URL, or a prefix ending in '/')")
-    serve.add_argument("--sparql-max-depth", type=int, default=None,
+    serve.add_argument("--sparql-max-depth", type=_positive, default=None,
                        help=f"bracket nesting limit of SPARQL text (default {QueryLimits().max_depth})")
-    serve.add_argument("--sparql-max-operators", type=int, default=None,
+    serve.add_argument("--sparql-max-operators", type=_positive, default=None,
                        help=f"chained-operator limit of SPARQL text (default {QueryLimits().max_operators})")
-    serve.add_argument("--query-workers", type=int, default=None, help="SPARQL worker processes (default 2)")
-    serve.add_argument("--max-connections", type=int, default=None,
+    serve.add_argument("--query-workers", type=_positive, default=None, help="SPARQL worker processes (default 2)")
+    serve.add_argument("--max-connections", type=_positive, default=None,
                        help=f"open connections at most (default {Limits().max_connections})")
-    serve.add_argument("--max-anonymous-queries", type=int, default=None,
+    serve.add_argument("--max-anonymous-queries", type=_positive, default=None,
                        help=f"anonymous SPARQL requests in flight at most (default {Limits().max_anonymous_queries})")
