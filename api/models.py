@@ -6,6 +6,8 @@ from typing import Any, Optional, Union
 
 from pydantic import BaseModel, ConfigDict, Field, StrictBool
 
+from semantic_twin.objects import MIN_SIZE_M
+
 StateValue = Union[StrictBool, float, str]
 
 
@@ -20,8 +22,6 @@ class PoseIn(_In):
     yaw: float = Field(0.0, description="rad about z")
 
 
-# Smaller than any household thing (0.1 mm); also keeps subnormal floats such as 1e-320 out.
-MIN_SIZE_M = 1e-4
 
 
 class SizeIn(_In):

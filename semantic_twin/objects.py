@@ -13,6 +13,7 @@ from .errors import InvalidGeometryError, InvalidIdError
 # values beyond these are typos or unit mistakes (cm for m), not geometry.
 MAX_COORD_M = 1000.0
 MAX_SIZE_M = 50.0
+MIN_SIZE_M = 1e-4  # 0.1 mm: below it a box is a rounding artefact, not an object (1e-320 was accepted)
 MAX_MASS_KG = 10000.0
 
 ID_PATTERN = r"^[A-Za-z][A-Za-z0-9_\-]{0,127}$"  # the one pattern of home, room and object ids
@@ -64,8 +65,8 @@ class Size:
     def __post_init__(self) -> None:
         for name in ("x", "y", "z"):
             v = _finite(f"size.{name}", getattr(self, name), MAX_SIZE_M)
-            if v <= 0.0:
-                raise InvalidGeometryError(f"size.{name} must be positive, not {v}")
+            if v < MIN_SIZE_M:
+                raise InvalidGeometryError(f"size.{name} must be at least {MIN_SIZE_M} m (0.1 mm), not {v}")
             object.__setattr__(self, name, v)
 
 

@@ -101,3 +101,14 @@ def test_a_where_after_another_operation_sees_its_change(lab: World) -> None:
 def test_malformed_where_is_refused(lab: World) -> None:
     with pytest.raises(InvalidQueryError):
         lab.sparql_update("DELETE { ?a :x ?b } WHERE { ?a :x ?b FILTER( }", home=HOME)
+
+
+@pytest.mark.parametrize("size", ["1e-320", "0.00005", "0.0"])
+def test_a_size_below_a_tenth_of_a_millimetre_is_refused_on_every_path(lab: World, size: str) -> None:
+    before = lab.get(HOME, "cup")
+    with pytest.raises(TwinError, match="at least"):
+        lab.sparql_update(f"DELETE {{ {CUP} :sizeX ?s }} INSERT {{ {CUP} :sizeX {size} }} WHERE {{ {CUP} :sizeX ?s }}",
+                          home=HOME)
+    with pytest.raises(TwinError, match="at least"):
+        lab.update(HOME, "cup", size={"x": float(size), "y": 0.08, "z": 0.1})
+    assert lab.get(HOME, "cup") == before
