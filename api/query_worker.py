@@ -8,10 +8,13 @@ back to the system with it.
 from __future__ import annotations
 
 import os
+import sys
 from multiprocessing.connection import Connection
 from typing import Any
 
 import pyoxigraph as ox
+
+from semantic_twin.store import default_graph_is_union
 
 from .sparql_protocol import GRAPH_TYPES, RESULT_TYPES, NotAcceptable, negotiate
 
@@ -52,7 +55,8 @@ def answer(store: ox.Store, job: dict[str, Any]) -> tuple[str, Any, Any]:
                              default_graph=None if graphs is None else [ox.NamedNode(g) for g in graphs],
                              named_graphs=None if job["named_graphs"] is None
                              else [ox.NamedNode(g) for g in job["named_graphs"]],
-                             use_default_graph_as_union=graphs is None)
+                             use_default_graph_as_union=default_graph_is_union(
+                                 job["sparql"], True, graphs, job["named_graphs"]))
         offers = RESULT_TYPES if isinstance(result, (ox.QuerySolutions, ox.QueryBoolean)) else GRAPH_TYPES
         media, fmt = negotiate(job["accept"], offers)
         result.serialize(sink, format=fmt)
@@ -71,7 +75,7 @@ def answer(store: ox.Store, job: dict[str, Any]) -> tuple[str, Any, Any]:
 
 
 def main(conn: Connection, path: str) -> None:
-    """Serve jobs until the pipe closes; reopen the store whenever the writer's generation moved on."""
+    """Serve jobs until the pipe closes; reopen the store whenever the writer's generation key changed."""
     store, generation = None, None
     while True:
         try:
@@ -87,6 +91,10 @@ def main(conn: Connection, path: str) -> None:
                 continue
             generation = job["generation"]
         conn.send((*answer(store, job), rss_bytes()))
+
+
+if __name__ == "__main__":  # python -m api.query_worker STORE_PATH FD (started by api.query_runner)
+    main(Connection(int(sys.argv[2])), sys.argv[1])
 
 
 __all__ = ["answer", "main", "rss_bytes"]

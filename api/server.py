@@ -52,11 +52,16 @@ def _is_loopback(host: str) -> bool:
         return False
 
 
-def _server_class() -> type:
+def _server_class(on_signal: Callable[[], None]) -> type:
     import uvicorn
 
     class Server(uvicorn.Server):
-        """uvicorn's server, except that a handled SIGTERM/SIGINT is not re-raised after the drain."""
+        """uvicorn's server, except that a handled SIGTERM/SIGINT is not re-raised after the drain, and
+        `on_signal` runs (on a thread) as soon as one arrives."""
+
+        def handle_exit(self, sig: int, frame: object) -> None:
+            super().handle_exit(sig, frame)  # type: ignore[arg-type]
+            threading.Thread(target=on_signal, daemon=True).start()
 
         @contextlib.contextmanager
         def capture_signals(self) -> Iterator[None]:
@@ -119,10 +124,21 @@ def run(args: argparse.Namespace, extensions: Sequence[Extension] = ()) -> int:
         config = uvicorn.Config(app, host=host, port=port, log_level=getattr(args, "log_level", "warning"),
                                 access_log=False, http=guarded_h11(limits), timeout_graceful_shutdown=DRAIN_S,
                                 timeout_keep_alive=5)
-        _server_class()(config).run()
+        # Running queries are stopped at once (503) rather than left to outlast the drain.
+        _server_class(app.state.query_runner.close)(config).run()
     finally:
         world.close()
     return 0
+
+
+def _positive(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        n = 0
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, not {text!r}")
+    return n
 
 
 def add_arguments(serve: argparse.ArgumentParser) -> None:
@@ -133,12 +149,12 @@ def add_arguments(serve: argparse.ArgumentParser) -> None:
                        help="also accept this Host header (a loopback server accepts only 127.0.0.1, localhost, ::1)")
     serve.add_argument("--sparql-service-allow", action="append", default=[], metavar="URL",
                        help="allow SERVICE and LOAD to reach this endpoint (exact URL, or a prefix ending in '/')")
-    serve.add_argument("--sparql-max-depth", type=int, default=None,
+    serve.add_argument("--sparql-max-depth", type=_positive, default=None,
                        help=f"bracket nesting limit of SPARQL text (default {QueryLimits().max_depth})")
-    serve.add_argument("--sparql-max-operators", type=int, default=None,
+    serve.add_argument("--sparql-max-operators", type=_positive, default=None,
                        help=f"chained-operator limit of SPARQL text (default {QueryLimits().max_operators})")
-    serve.add_argument("--query-workers", type=int, default=None, help="SPARQL worker processes (default 2)")
-    serve.add_argument("--max-connections", type=int, default=None,
+    serve.add_argument("--query-workers", type=_positive, default=None, help="SPARQL worker processes (default 2)")
+    serve.add_argument("--max-connections", type=_positive, default=None,
                        help=f"open connections at most (default {Limits().max_connections})")
-    serve.add_argument("--max-anonymous-queries", type=int, default=None,
+    serve.add_argument("--max-anonymous-queries", type=_positive, default=None,
                        help=f"anonymous SPARQL requests in flight at most (default {Limits().max_anonymous_queries})")

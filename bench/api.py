@@ -44,6 +44,9 @@ from semantic_twin.world import World  # noqa: E402
 H = "https://w3id.org/semantic-twin/household#"
 HEATED = f"PREFIX : <{H}> SELECT ?o ?h WHERE {{ ?o :canBeHeatedBy ?h }}"
 ACCEPT_JSON = {"Accept": "application/sparql-results+json"}
+# Our clients send the server's token: anonymous clients may have only 4 SPARQL requests in flight
+# (api/limits.py), and oxigraph serve has no such bound.
+TOKEN = {"Authorization": "Bearer bench"}
 
 
 def free_port() -> int:
@@ -205,10 +208,11 @@ def main(argv: list[str] | None = None) -> int:
                 plan = []
                 if "rest-heatable" in workloads:
                     plan.append(("rest-heatable", Load(api_port, "GET",
-                                 f"/homes/{home}/objects?affordance=Heatable", None, {}), rows_json_objects))
+                                 f"/homes/{home}/objects?affordance=Heatable", None, TOKEN), rows_json_objects))
                 if "sparql-heated" in workloads:
                     plan.append(("sparql-heated", Load(api_port, "GET", "/sparql?" + urlencode(
-                        {"query": HEATED, "default-graph-uri": home_iri(home)}), None, ACCEPT_JSON), rows_sparql))
+                        {"query": HEATED, "default-graph-uri": home_iri(home)}), None, {**ACCEPT_JSON, **TOKEN}),
+                        rows_sparql))
                 if ox_port is not None:
                     plan.append(("oxigraph-heated", Load(ox_port, "GET", "/query?" + urlencode(
                         {"query": HEATED, "default-graph-uri": home_iri(home)}), None, ACCEPT_JSON), rows_sparql))
@@ -227,7 +231,8 @@ def main(argv: list[str] | None = None) -> int:
                     p.kill()
 
     by = {(r["home"], r["workload"]): r for r in results}
-    print(f"\n{args.clients} clients x {args.duration:g} s; {os.cpu_count()} CPUs\n")
+    print(f"\n{args.clients} clients x {args.duration:g} s; {os.cpu_count()} CPUs; "
+          "load average %.2f %.2f %.2f\n" % os.getloadavg())
     print("| home | workload | rows | req/s | p50 ms | p99 ms | errors |")
     print("|---|---|---|---|---|---|---|")
     for r in results:
@@ -238,7 +243,9 @@ def main(argv: list[str] | None = None) -> int:
         ours, theirs = by.get((home, "sparql-heated")), by.get((home, "oxigraph-heated"))
         if ours and theirs:
             ratios[home] = ours["throughput_rps"] / theirs["throughput_rps"]
-            print(f"\n/sparql vs oxigraph serve throughput on {home}: {ratios[home]:.2f}x (target >= 0.5)")
+            goal = 0.8 if home == "paper_lab" else 1.0  # issue 10's targets
+            print(f"\n/sparql vs oxigraph serve throughput on {home}: {ratios[home]:.2f}x (target >= {goal:g}) — "
+                  f"{'met' if ratios[home] >= goal else 'MISSED'}")
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps({"bench": "api", "clients": args.clients, "duration_s": args.duration,

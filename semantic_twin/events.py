@@ -22,11 +22,10 @@ from typing import Any
 
 import pyoxigraph as ox
 
-from .codec import TWIN
+from .codec import EVENTS_NS, TWIN
 from .objects import TwinObject
 from .robot_state import RobotState
 
-EVENTS_NS = "https://w3id.org/semantic-twin/events/"
 EVENT = TWIN + "event"
 LAST = TWIN + "lastEvent"  # "<seq> <time>": one literal, so a write replaces one quad for its counter
 ROBOT_STATE = TWIN + "robotState"

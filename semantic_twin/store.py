@@ -14,6 +14,7 @@ import httpx
 import pyoxigraph as ox
 
 from .errors import InvalidQueryError, QueryTimeoutError, StoreError, WriteConflictError
+from .sparql_text import has_dataset_clause
 
 QueryResult = Union[ox.QuerySolutions, ox.QueryBoolean, list[ox.Triple], ox.QueryTriples]
 
@@ -50,7 +51,11 @@ class Store(Protocol):
         ...
 
     def query(self, sparql: str, *, default_graph: list[str] | None = None,
-              named_graphs: list[str] | None = None, union_default_graph: bool = False) -> QueryResult: ...
+              named_graphs: list[str] | None = None, union_default_graph: bool = False) -> QueryResult:
+        """Run a query. `default_graph` / `named_graphs` (None: not given) override the query's FROM / FROM NAMED;
+        `union_default_graph` makes the default graph the union of all graphs, unless a dataset is given or
+        the query names its own."""
+        ...
 
     def update(self, sparql: str) -> None: ...
 
@@ -92,8 +97,19 @@ def conditional_update(graph: str, revision: Revision, deletes: Sequence[str], i
             f"WHERE {{ GRAPH <{graph}> {{ {old} }} }}")
 
 
+def default_graph_is_union(sparql: str, union: bool, default_graph: list[str] | None, named_graphs: list[str] | None) -> bool:
+    """Whether the default graph is the union of all graphs: asked for, and no dataset given or named in the query."""
+    return union and default_graph is None and named_graphs is None and not has_dataset_clause(sparql)
+
+
 def _graphs(iris: list[str] | None) -> Any:
     return None if iris is None else [ox.NamedNode(i) for i in iris]
+
+
+# The bulk loader writes and ingests files of its own: a fixed cost (0.72 s against 0.42 s for a
+# transactional load of 25k triples on disk, measured on a loaded 2-core VM) that only pays off on
+# large loads (250k triples: 13.9 s against 34.9 s).
+BULK_MIN_BYTES = 8 << 20
 
 
 class EmbeddedStore:
@@ -124,7 +140,7 @@ class EmbeddedStore:
                 sparql,
                 default_graph=_graphs(default_graph),
                 named_graphs=_graphs(named_graphs),
-                use_default_graph_as_union=union_default_graph and default_graph is None,
+                use_default_graph_as_union=default_graph_is_union(sparql, union_default_graph, default_graph, named_graphs),
             )
         except SyntaxError as exc:
             raise InvalidQueryError(f"malformed SPARQL query: {exc}") from exc
@@ -141,10 +157,11 @@ class EmbeddedStore:
             raise StoreError(f"update failed: {exc}") from exc
 
     def load(self, data: bytes, fmt: ox.RdfFormat, graph: str, *, atomic: bool = True) -> None:
-        """Add RDF to a graph; `atomic=False` takes pyoxigraph's bulk loader (2x faster, not transactional)."""
+        """Add RDF to a graph; `atomic=False` takes pyoxigraph's bulk loader (2x faster on large data, not
+        transactional) for data of `BULK_MIN_BYTES` or more."""
         self.generation += 1
         try:
-            if atomic:
+            if atomic or len(data) < BULK_MIN_BYTES:
                 self._store.load(data, format=fmt, to_graph=ox.NamedNode(graph))
             else:
                 self._store.bulk_load(data, format=fmt, to_graph=ox.NamedNode(graph))
@@ -233,22 +250,26 @@ class RemoteStore:
               named_graphs: list[str] | None = None, union_default_graph: bool = False) -> QueryResult:
         params: list[tuple[str, str]] = [("default-graph-uri", g) for g in default_graph or []]
         params += [("named-graph-uri", g) for g in named_graphs or []]
-        if union_default_graph and default_graph is None:
-            params.append(("union-default-graph", ""))  # Oxigraph's extension of the protocol
-        resp = self._post(
-            self.query_url, params=params, content=sparql.encode(),
-            headers={"Content-Type": "application/sparql-query",
-                     "Accept": RESULT_TYPES},
-        )
+        resp = self._send_query(sparql, params, default_graph_is_union(sparql, union_default_graph, default_graph,
+                                                                       named_graphs))
         ctype = resp.headers.get("content-type", "")
         try:
-            result = decode_results(resp.content, ctype)
+            result = self._decode(resp.content, ctype, sparql)
         except SyntaxError as exc:
             # Oxigraph answers a timed-out query with HTTP 200 and a truncated body.
             raise QueryTimeoutError(f"truncated answer from the SPARQL server: {exc}") from exc
         if result is None:
             raise StoreError(f"unexpected answer type {ctype!r} from {self.query_url}")
         return result
+
+    def _send_query(self, sparql: str, params: list[tuple[str, str]], union: bool) -> httpx.Response:
+        if union:
+            params = [*params, ("union-default-graph", "")]  # Oxigraph's extension of the protocol
+        return self._post(self.query_url, params=params, content=sparql.encode(),
+                          headers={"Content-Type": "application/sparql-query", "Accept": RESULT_TYPES})
+
+    def _decode(self, content: bytes, content_type: str, sparql: str) -> QueryResult | None:
+        return decode_results(content, content_type)
 
     def values(self, subject: str, predicate: str, graph: str) -> list[str]:
         rows = self.query(f"SELECT ?v WHERE {{ GRAPH <{graph}> {{ <{subject}> <{predicate}> ?v }} }}")
@@ -304,7 +325,22 @@ def decode_results(content: bytes, content_type: str) -> QueryResult | None:
 
 
 def open_store(data_dir: Path | None = None, url: str | None = None) -> Store:
-    """The embedded store in `data_dir` (memory if None), or the remote store at `url`."""
+    """The embedded store in `data_dir` (memory if None), or the remote store at `url` (several, comma-separated:
+    a fleet, see `fleet`)."""
     if url is not None:
-        return RemoteStore(url)
+        urls = [u.strip() for u in url.split(",") if u.strip()] or [url]
+        if len(urls) > 1:
+            from .fleet import FleetStore  # the fleet is made of this module's stores
+
+            return FleetStore([remote_store(u) for u in urls], urls)
+        return remote_store(urls[0])
     return EmbeddedStore(data_dir)
+
+
+def remote_store(url: str) -> Store:
+    """The store at one server URL: `virtuoso+http://…` takes the Virtuoso adapter, any other the plain protocol."""
+    if url.startswith("virtuoso+"):
+        from .virtuoso import VirtuosoStore  # an adapter of RemoteStore
+
+        return VirtuosoStore(url[len("virtuoso+"):])
+    return RemoteStore(url)
