@@ -42,7 +42,7 @@ def grasp_messages(world: Any, home: str, target: str, base: BasePose, *, suppor
     return msgs
 
 
-def standing_pose(world: Any, home: str, target: str, robot: str, distance_m: float = 0.65) -> BasePose:
+def standing_pose(world: Any, home: str, target: str, robot: str, distance_m: float = 0.75) -> BasePose:
     """A base pose `distance_m` short of the target on the line from the robot's base to it, facing it."""
     o, r = world.get(home, target), world.get(home, robot)
     yaw = math.atan2(o.pose.y - r.pose.y, o.pose.x - r.pose.x)

@@ -196,15 +196,16 @@ def test_feasibility_seeds_its_grasp_from_the_live_arm(lab: World) -> None:
     import numpy as np
 
     from semantic_twin.tasks import Planner, Reach
+    from semantic_twin.tasks.reach import Motion
 
     class SeenReach(Reach):
         """The real checker, remembering the arm configuration each check started from."""
 
         seen: list = []
 
-        def check(self, target, base, obstacles, q_current=None):  # type: ignore[no-untyped-def]
-            self.seen.append(q_current)
-            return super().check(target, base, obstacles, q_current)
+        def check(self, target, base, obstacles, motion=Motion()):  # type: ignore[no-untyped-def]
+            self.seen.append(motion.q_current)
+            return super().check(target, base, obstacles, motion)
 
     planner = Planner(lab, reach=SeenReach())
     assert planner.feasibility(H, "pick", "cup").feasible
