@@ -15,6 +15,7 @@ from .objects import Pose, Size, TwinObject, check_id, check_mass
 from .ontology import BOOLEAN_STATES, ENUM_STATES, FLOAT_STATES, H, OWL, RDF_TYPE, RDFS, Ontology, Term
 
 HOME_NS = "https://w3id.org/semantic-twin/home/"
+EVENTS_NS = "https://w3id.org/semantic-twin/events/"  # a home's events graph: EVENTS_NS + home
 TWIN = "https://w3id.org/semantic-twin/twin#"
 ONTOLOGY_GRAPH = "https://w3id.org/semantic-twin/graph/ontology"
 INFERRED_GRAPH = "https://w3id.org/semantic-twin/graph/ontology-inferred"

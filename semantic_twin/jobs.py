@@ -237,7 +237,7 @@ class JobRunner:
         objects = {o.id: o for o in self.world.objects(job.home)}
         changed = apply_step(self.world.ontology, objects, step.step, job.robot)
         if changed:
-            self.world.apply_changes(job.home, {oid: objects[oid] for oid in sorted(changed)})
+            self.world.apply_changes(job.home, {oid: objects[oid] for oid in sorted(changed)}, source="task")
         step.status, step.committed = "done", sorted(changed)
         step.reason = "robot reported every command done; effects committed"
 

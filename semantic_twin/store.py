@@ -69,8 +69,12 @@ class Store(Protocol):
 
     def load(self, data: bytes, fmt: ox.RdfFormat, graph: str, *, atomic: bool = True) -> None: ...
 
-    def commit(self, graph: str, revision: Revision, deletes: Sequence[str], inserts: Sequence[str]) -> bool:
+    def commit(self, graph: str, revision: Revision, deletes: Sequence[str], inserts: Sequence[str],
+               beside: tuple[str, str] = ("", "")) -> bool:
         """Delete and insert N-Triples facts in `graph` only if its revision is still `revision.old`.
+
+        `beside`: (delete, insert) quad blocks (`GRAPH <g> { … }`) of other graphs written in the same
+        update, under the same condition (a home's events).
 
         True: the write landed and the graph is at `revision.new`. False: it landed, but another writer
         wrote too (re-read the graph). Raises `WriteConflictError` when it did not land.
@@ -84,11 +88,12 @@ class Store(Protocol):
     def close(self) -> None: ...
 
 
-def conditional_update(graph: str, revision: Revision, deletes: Sequence[str], inserts: Sequence[str]) -> str:
+def conditional_update(graph: str, revision: Revision, deletes: Sequence[str], inserts: Sequence[str],
+                       beside: tuple[str, str] = ("", "")) -> str:
     """One DELETE/INSERT … WHERE that applies only if the graph's revision is still `revision.old`."""
     old = revision.facts(revision.old)
-    return (f"DELETE {{ GRAPH <{graph}> {{ {old} {' '.join(deletes)} }} }}\n"
-            f"INSERT {{ GRAPH <{graph}> {{ {revision.facts([revision.new])} {' '.join(inserts)} }} }}\n"
+    return (f"DELETE {{ GRAPH <{graph}> {{ {old} {' '.join(deletes)} }} {beside[0]} }}\n"
+            f"INSERT {{ GRAPH <{graph}> {{ {revision.facts([revision.new])} {' '.join(inserts)} }} {beside[1]} }}\n"
             f"WHERE {{ GRAPH <{graph}> {{ {old} }} }}")
 
 
@@ -173,9 +178,10 @@ class EmbeddedStore:
         return [ox.Triple(q.subject, q.predicate, q.object)
                 for q in self._store.quads_for_pattern(None, None, None, ox.NamedNode(graph))]
 
-    def commit(self, graph: str, revision: Revision, deletes: Sequence[str], inserts: Sequence[str]) -> bool:
+    def commit(self, graph: str, revision: Revision, deletes: Sequence[str], inserts: Sequence[str],
+               beside: tuple[str, str] = ("", "")) -> bool:
         # Every write to the RocksDB directory goes through this object under `write_lock`: the guard holds.
-        self.update(conditional_update(graph, revision, deletes, inserts))
+        self.update(conditional_update(graph, revision, deletes, inserts, beside))
         return True
 
     def time_limit(self, seconds: float) -> AbstractContextManager[None]:
@@ -280,8 +286,9 @@ class RemoteStore:
     def triples(self, graph: str) -> list[ox.Triple]:
         return list(self.query(f"CONSTRUCT {{ ?s ?p ?o }} WHERE {{ GRAPH <{graph}> {{ ?s ?p ?o }} }}"))  # type: ignore[arg-type]
 
-    def commit(self, graph: str, revision: Revision, deletes: Sequence[str], inserts: Sequence[str]) -> bool:
-        self.update(conditional_update(graph, revision, deletes, inserts))
+    def commit(self, graph: str, revision: Revision, deletes: Sequence[str], inserts: Sequence[str],
+               beside: tuple[str, str] = ("", "")) -> bool:
+        self.update(conditional_update(graph, revision, deletes, inserts, beside))
         # A server need not serialise conditional updates (oxigraph serve does not): check what
         # happened instead of assuming it.
         current = self.values(revision.subject, revision.predicate, graph)

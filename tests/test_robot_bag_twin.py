@@ -19,9 +19,6 @@ from robot_link.tiago import ARM_JOINTS, tiago_urdf, urdf_limits
 from robot_link.twin import TwinLink
 from semantic_twin.world import World
 
-# Transitional: these run against the live-twin state API (issue 11) once it is merged.
-pytestmark = pytest.mark.skipif(not hasattr(World, "set_robot_state"), reason="needs the live-twin state API (issue 11)")
-
 STATE = "/homes/paper_lab/robots/tiago/state"
 
 

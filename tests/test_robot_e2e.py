@@ -17,9 +17,6 @@ from api.app import create_app
 from robot_link.tiago import tiago_urdf
 from semantic_twin.world import World
 
-# Transitional: these run against the live-twin state API (issue 11) once it is merged.
-pytestmark = pytest.mark.skipif(not hasattr(World, "set_robot_state"), reason="needs the live-twin state API (issue 11)")
-
 HOME = "paper_lab"
 
 

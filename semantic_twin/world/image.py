@@ -10,6 +10,7 @@ from .. import codec
 from ..codec import Fact, Rooms, object_facts, object_iri
 from ..objects import TwinObject
 from ..relations import SpatialIndex
+from ..robot_parts import RobotParts
 
 
 @dataclass
@@ -28,9 +29,11 @@ class HomeState:
     seen_generation: int | None = None
     # The facts of the objects written last, by id: a move diffs its object's old facts without re-encoding them.
     _facts: dict[str, tuple[TwinObject, frozenset[Fact], frozenset[Fact]]] = field(default_factory=dict)
+    # The live robots' part boxes ("<robot>/<part>"), posed from their states (not pickled: re-posed on load).
+    parts: RobotParts = field(default_factory=RobotParts)
 
     def __getstate__(self) -> dict[str, Any]:
-        return {**self.__dict__, "seen_generation": None, "_facts": {}}
+        return {**self.__dict__, "seen_generation": None, "_facts": {}, "parts": RobotParts()}
 
     def facts_of(self, o: TwinObject, extra: frozenset[Fact]) -> frozenset[Fact]:
         """The facts of object `o` of this home with its `extra` facts (remembered for its next change)."""

@@ -1,0 +1,87 @@
+"""Robot state endpoints: `GET`/`PUT /homes/{home}/robots/{id}/state` and the telemetry WebSocket `…/state/ws`.
+
+A state message is `{"time", "joints": {name: value}, "base": {"x", "y", "yaw"}}`, every field
+optional. Bad messages answer 422 naming the joint and its limit; on the WebSocket they are answered
+with one `{"error", "detail"}` message and the stream goes on.
+"""
+
+from __future__ import annotations
+
+import json
+from typing import Any
+
+from fastapi import APIRouter, Body, Depends, Path, Query, WebSocket, WebSocketDisconnect
+from fastapi.responses import Response
+from starlette.concurrency import run_in_threadpool
+
+from semantic_twin.errors import TwinError
+from semantic_twin.times import parse_time
+from semantic_twin.world import World
+
+from .auth import Auth
+from .errors import error_body, error_responses, status_of
+from .limits import json_body
+from .objects import ID_PATTERN, home_check, json_response
+STATE_SCHEMA: dict[str, Any] = {
+    "type": "object", "additionalProperties": False,
+    "properties": {
+        "time": {"description": "RFC 3339 or epoch seconds (default: the server's clock)",
+                 "oneOf": [{"type": "number"}, {"type": "string"}]},
+        "joints": {"type": "object", "additionalProperties": {"type": "number"},
+                   "description": "URDF joint name → position (rad, or m for torso_lift_joint)"},
+        "base": {"type": "object", "additionalProperties": False,
+                 "properties": {"x": {"type": "number"}, "y": {"type": "number"}, "yaw": {"type": "number"}}},
+    },
+}
+
+
+def robots_router(world: World, auth: Auth, *, default_home: str) -> APIRouter:
+    """The robot-state routes over `world`; the WebSocket handshake needs the write right like a PUT."""
+    router = APIRouter(tags=["robots"])
+    read, write = Depends(home_check(auth, "read", default_home)), Depends(home_check(auth, "write", default_home))
+    home_p = Path(..., pattern=ID_PATTERN, description="home id")
+    robot_p = Path(..., pattern=ID_PATTERN, description="robot id (a Robot-class object of the home)")
+
+    @router.get("/homes/{home}/robots/{rid}/state", dependencies=[read],
+                responses=error_responses(400, 401, 403, 404, 421, 422, 429, 503))
+    def get_state(home: str = home_p, rid: str = robot_p,
+                  at: str | None = Query(None, description="RFC 3339 or epoch seconds: the state then")) -> Response:
+        """The robot's joints, base pose, time and held object (now, or `at` a past time)."""
+        return json_response(world.robot_state(home, rid, at=parse_time(at, "at") if at is not None else None).as_dict())
+
+    @router.put("/homes/{home}/robots/{rid}/state", dependencies=[write, Depends(json_body)],
+                responses=error_responses(400, 401, 403, 404, 413, 415, 421, 422, 429, 503),
+                openapi_extra={"requestBody": {"content": {"application/json": {"schema": STATE_SCHEMA}}}})
+    def put_state(body: Any = Body(...), home: str = home_p, rid: str = robot_p) -> Response:
+        """Set some of the robot's joints, its base pose and the time; geometry and the held object follow."""
+        return json_response(world.set_robot_state(home, rid, body).as_dict())
+
+    @router.websocket("/homes/{home}/robots/{rid}/state/ws")
+    async def state_ws(websocket: WebSocket, home: str, rid: str) -> None:
+        """A stream of state messages (telemetry); only refusals are answered."""
+        try:
+            auth.require(websocket, "write", home)  # type: ignore[arg-type]  # headers are all it reads
+            await run_in_threadpool(world.robot_state, home, rid)
+        except Exception as exc:  # noqa: BLE001 - the handshake is refused with the reason
+            await websocket.accept()
+            err = error_body(getattr(exc, "error", type(exc).__name__), str(getattr(exc, "detail", exc)))
+            await websocket.send_text(json.dumps(err))
+            await websocket.close(code=1008)
+            return
+        await websocket.accept()
+        try:
+            while True:
+                text = await websocket.receive_text()
+                try:
+                    message = json.loads(text)
+                    await run_in_threadpool(world.set_robot_state, home, rid, message)
+                except ValueError as exc:
+                    await websocket.send_text(json.dumps(error_body("InvalidJSON", str(exc))))
+                except TwinError as exc:
+                    if status_of(exc) >= 500:
+                        raise
+                    await websocket.send_text(json.dumps(error_body(type(exc).__name__, str(exc))))
+        except WebSocketDisconnect:
+            return
+
+    return router
