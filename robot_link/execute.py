@@ -106,7 +106,7 @@ def execution_report(ex: Execution) -> str:
     span = ex.states[-1]["time"] - ex.states[0]["time"] if ex.states else 0.0
     return "\n".join([
         f"Executed {job['task']}({job['object']}) on the simulated TIAGo: {job['status']} ({job['reason']}), "
-        f"{span:.1f} s of robot time, {len(ex.states)} states to the twin",
+        f"{span:.1f} s of robot time, {len(ex.states)} robot states (the twin following at {FOLLOW_HZ:g} Hz)",
         table(["#", "step", "status", "commands", "committed to the twin"], rows),
         f"consistency: {'within' if r['within_tolerance'] else 'OUTSIDE'} tolerance; worst joint error "
         f"{worst * 1000:.1f} mrad, lag {lag * 1000:.0f} ms, base goal error {base * 1000:.1f} mm"
