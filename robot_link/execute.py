@@ -3,6 +3,7 @@ queue against a SimRobot, stepped at 100 Hz with no wall-clock waiting (the demo
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 from typing import Any, Callable
 
@@ -14,6 +15,9 @@ from semantic_twin.world import World
 from .inprocess import SimRobot
 from .sim import RATE_HZ, Pose2D, SimTiago
 from .tiago import tiago_urdf, urdf_limits
+
+
+FOLLOW_HZ = 10.0  # the twin's robot history rate: the robot states it is given in simulated time
 
 
 class SimClock:
@@ -43,9 +47,12 @@ def sim_robot_at(world: World, home: str, robot: str, **kw: Any) -> SimRobot:
 
 def execute(world: World, home: str, request: TaskRequest, *, robot_id: str = "tiago", robot: SimRobot | None = None,
             on_state: Callable[[dict[str, Any]], None] | None = None, max_s: float = 600.0,
-            start_time: float = 0.0) -> Execution:
-    """Plan and run `request` on a simulated TIAGo (the home's `robot_id`) until the job ends (or max_s of robot time)."""
-    clock = SimClock(start_time)
+            start_time: float | None = None, follow_hz: float = FOLLOW_HZ) -> Execution:
+    """Plan and run `request` on a simulated TIAGo (the home's `robot_id`) until the job ends (or max_s of robot
+    time); the twin follows the robot's state at `follow_hz` (and its last state). The robot's clock starts
+    at `start_time` (default: now, so that its states come after the twin's history so far)."""
+    clock = SimClock(time.time() if start_time is None else start_time)
+    followed = -float("inf")
     queue = CommandQueue(clock=clock)
     runner = JobRunner(world, queue, clock=clock)
     robot = robot or sim_robot_at(world, home, robot_id)
@@ -57,8 +64,12 @@ def execute(world: World, home: str, request: TaskRequest, *, robot_id: str = "t
         clock.t += dt
         if state is None:
             return
+        nonlocal followed
         state = {"time": clock.t, **state}
         states.append(state)
+        if clock.t - followed >= 1.0 / follow_hz - 1e-4:
+            world.set_robot_state(home, robot_id, state)
+            followed = clock.t
         if on_state is not None:
             on_state(state)
         b = state["base"]
@@ -75,6 +86,8 @@ def execute(world: World, home: str, request: TaskRequest, *, robot_id: str = "t
             break
     else:
         runner.cancel(job.id)
+    if states and states[-1]["time"] > followed:
+        world.set_robot_state(home, robot_id, states[-1])
     return Execution(job, runner, states)
 
 
@@ -93,7 +106,7 @@ def execution_report(ex: Execution) -> str:
     span = ex.states[-1]["time"] - ex.states[0]["time"] if ex.states else 0.0
     return "\n".join([
         f"Executed {job['task']}({job['object']}) on the simulated TIAGo: {job['status']} ({job['reason']}), "
-        f"{span:.1f} s of robot time, {len(ex.states)} states to the twin",
+        f"{span:.1f} s of robot time, {len(ex.states)} robot states (the twin following at {FOLLOW_HZ:g} Hz)",
         table(["#", "step", "status", "commands", "committed to the twin"], rows),
         f"consistency: {'within' if r['within_tolerance'] else 'OUTSIDE'} tolerance; worst joint error "
         f"{worst * 1000:.1f} mrad, lag {lag * 1000:.0f} ms, base goal error {base * 1000:.1f} mm"

@@ -17,8 +17,8 @@ HAND_OPEN: tuple[float, ...] = (0.0, 0.0, 0.0)  # the hand's postures are the tw
 BASE_LINEAR_M_S = 1.0
 BASE_ANGULAR_RAD_S = 1.05
 
-# The arm's home posture ("tuck"-like, within the URDF limits)
-ARM_HOME: tuple[float, ...] = (0.20, -1.34, -0.20, 1.94, -1.57, 1.37, 0.0)
+# The arm's start posture: the model's neutral one (the twin's default, clear of self-collision)
+ARM_HOME: tuple[float, ...] = (0.0,) * 7
 
 CONTROLLER_OF_KIND = {"arm_trajectory": "arm", "torso_trajectory": "torso", "head_trajectory": "head"}
 JOINTS_OF_CONTROLLER = {"arm": ARM_JOINTS, "torso": TORSO_JOINTS, "head": HEAD_JOINTS, "hand": HAND_JOINTS}

@@ -22,8 +22,6 @@ def lab(ontology) -> Iterator[World]:  # type: ignore[no-untyped-def]
 
 
 def test_heat_cup_runs_on_the_simulated_robot_and_commits_each_step(lab: World) -> None:
-    committed: list[set[str]] = []
-    lab.add_listener(lambda home, changes: committed.append(set(changes)))
     ex = execute(lab, "paper_lab", TaskRequest("heat", "cup"))
     job = ex.runner.as_dict(ex.job)
     assert job["status"] == "done", job["reason"]
@@ -32,7 +30,9 @@ def test_heat_cup_runs_on_the_simulated_robot_and_commits_each_step(lab: World) 
     kinds = [[c["kind"] for c in s["commands"]] for s in job["steps"]]
     assert kinds[2] == ["arm_trajectory", "gripper"] and kinds[1] == ["move_base"]
     assert all(c["status"] == "done" for s in job["steps"] for c in s["commands"])
+    committed = [set(e.objects) for e in lab.events("paper_lab") if e.source == "task"]
     assert len(committed) == 7 and "microwave" in committed[0] and "tiago" in committed[1]  # one write per step
+    assert lab.robot_state("paper_lab", "tiago").time == pytest.approx(ex.states[-1]["time"])  # the twin followed
     cup, mw = lab.get("paper_lab", "cup"), lab.get("paper_lab", "microwave")
     assert cup.relations.inside == "microwave" and cup.state["temperature"] == "Hot" and not cup.state["isPickedUp"]
     assert mw.state["isOpen"] is False and mw.state["isToggledOn"] is True

@@ -1,5 +1,5 @@
 """The `semantic-twin` command line: demo (the main job), serve, replay / compact of a home's history, and the
-robot link (sim-robot, ros1-bridge, replay-bag; the optional `robot_link` package, imported only by these commands)."""
+robot link (sim-robot, ros1-bridge, replay-bag; the optional `robot_link` package, imported only by these)."""
 
 from __future__ import annotations
 
@@ -35,19 +35,28 @@ def _demo(args: argparse.Namespace) -> int:
             if args.rrd is not None:
                 _record(world, args)
             if args.execute:
-                _execute(world)
+                _execute(world, args.rrd)
         finally:
             world.close()
     return 0
 
 
-def _execute(world: World) -> None:
-    """Heat the cup on the in-process simulated TIAGo (simulated time), the twin following each step."""
+def _execute(world: World, rrd: Path | None) -> None:
+    """Heat the cup on the in-process simulated TIAGo (simulated time), the twin following each step; with
+    `rrd`, what happened is written from the twin's history to `<rrd>_executed.rrd`."""
     from robot_link.execute import execute, execution_report
 
     from ..tasks import TaskRequest
 
-    print("\n" + execution_report(execute(world, DEFAULT_HOME, TaskRequest("heat", "cup"))))
+    ex = execute(world, DEFAULT_HOME, TaskRequest("heat", "cup"))
+    print("\n" + execution_report(ex))
+    if rrd is not None and ex.states:
+        from ..viz.replay import replay
+
+        out = rrd.with_name(rrd.stem + "_executed.rrd")
+        summary = replay(world, DEFAULT_HOME, out, start=ex.job.created, end=ex.states[-1]["time"])
+        print(f"Rerun recording of the execution, from the twin's history: {out} ({summary.events} events, "
+              f"{summary.robot_samples} robot samples)")
 
 
 def _sim_robot(args: argparse.Namespace) -> int:
