@@ -35,6 +35,8 @@ LANGUAGES = {"python", "sh", "text"}
 SKIP_COMMANDS = {
     ".venv/bin/python -m pytest": "a test command: this suite is what it runs",
     ".venv/bin/python bench/": "a benchmark (minutes of CPU); its figures and commands are in docs/BENCHMARKS.md",
+    "apt-get update": "installs Debian packages as root; .ci/run runs it and tests/test_readme.py checks it is "
+                      "the README's",
     ".venv/bin/rerun --headless": "the headless viewer needs a GPU context; tests/test_rerun_live.py runs these "
                                   "steps against one and skips when it cannot start",
 }
