@@ -109,8 +109,10 @@ def _writes_until_killed(proc: subprocess.Popen, url: str, round_no: int, writer
     for t in threads:
         t.start()
     started.wait()
-    deadline = time.monotonic() + 30
-    while len(acked) < 2 * writers and time.monotonic() < deadline:  # mid-stream: some writes are in
+    # Mid-stream: kill once some writes are in. On a loaded machine the first acknowledgement can take
+    # long, so the wait is for an outcome (at least one write acknowledged), bounded only as a backstop.
+    soft, hard = time.monotonic() + 30, time.monotonic() + 300
+    while len(acked) < 2 * writers and (time.monotonic() < soft or not acked) and time.monotonic() < hard:
         time.sleep(0.005)
     proc.send_signal(signal.SIGKILL)
     proc.wait(10)
