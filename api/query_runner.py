@@ -20,13 +20,16 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
-import multiprocessing as mp
 import queue
+import socket
+import subprocess
+import sys
 import threading
 import time
 from collections.abc import Callable
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
+from multiprocessing.connection import Connection
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -203,19 +206,25 @@ class ThreadRunner:
 
 # --- processes ---------------------------------------------------------------------------------
 class _Worker:
-    """One worker process and the parent's end of its pipe."""
+    """One worker process (`python -m api.query_worker`) and the parent's end of its socket pair.
 
-    def __init__(self, ctx: Any, path: str) -> None:
-        from . import query_worker
+    Started as a plain subprocess rather than by multiprocessing's spawn, which would re-import the
+    server's main module in the worker (and run it, if it is a script without a main guard).
+    """
 
-        self.conn, child = ctx.Pipe()
-        self.proc = ctx.Process(target=query_worker.main, args=(child, path), daemon=True, name="sparql-worker")
-        self.proc.start()
-        child.close()
+    def __init__(self, path: str) -> None:
+        parent, child = socket.socketpair()
+        try:
+            # -P: the working directory must not shadow the installed `api` package (bench/api.py would)
+            self.proc = subprocess.Popen([sys.executable, "-P", "-m", "api.query_worker", path, str(child.fileno())],
+                                         pass_fds=[child.fileno()], stdin=subprocess.DEVNULL)
+        finally:
+            child.close()
+        self.conn = Connection(parent.detach())
 
     def kill(self) -> None:
         self.proc.kill()
-        self.proc.join(5)
+        self.proc.wait(5)
         self.conn.close()
 
 
@@ -232,19 +241,29 @@ class ProcessRunner:
                  max_result_bytes: int = MAX_RESULT_BYTES, max_worker_rss: int = MAX_WORKER_RSS) -> None:
         self.world, self.timeout_s, self.path = world, timeout_s, str(store_path)
         self.workers, self.max_result_bytes, self.max_worker_rss = workers, max_result_bytes, max_worker_rss
-        self._ctx = mp.get_context("spawn")  # a fork would copy the server's threads and RocksDB handles
         self._idle: queue.Queue[_Worker] = queue.Queue()
         self._closed = False
+        self._all: set[_Worker] = set()  # idle and busy: close() stops every one
+        self._lock = threading.Lock()
         self.killed = 0
         for _ in range(workers):
-            self._idle.put(_Worker(self._ctx, self.path))
+            self._start()
         # Each waiting request holds a thread while it waits for a worker or an answer.
         self._waiters = ThreadPoolExecutor(max_workers=max(8, 8 * workers), thread_name_prefix="sparql-wait")
 
+    def _start(self) -> None:
+        with self._lock:
+            if self._closed:
+                return
+            worker = _Worker(self.path)
+            self._all.add(worker)
+        self._idle.put(worker)
+
     def _replace(self, worker: _Worker) -> None:
+        with self._lock:
+            self._all.discard(worker)
         worker.kill()
-        if not self._closed:
-            self._idle.put(_Worker(self._ctx, self.path))
+        self._start()
 
     def _call(self, job: QueryJob, deadline: float) -> tuple[bytes, str]:
         try:
@@ -252,10 +271,7 @@ class ProcessRunner:
         except queue.Empty:
             raise QueryTimeoutError(f"all {self.workers} query workers stayed busy for the {self.timeout_s:g} s "
                                     "time limit; retry later") from None
-        # Read under the write lock: the store bumps its generation before a write lands, so a
-        # generation read mid-write could make a worker keep a view that misses that write.
-        with self.world.store.write_lock:
-            generation = getattr(self.world.store, "generation", 0)
+        generation = self._generation()
         try:
             worker.conn.send({"sparql": job.sparql, "default_graph": job.default_graph,
                               "named_graphs": job.named_graphs, "accept": job.accept,
@@ -271,6 +287,8 @@ class ProcessRunner:
             if reply is None:
                 raise QueryTimeoutError(f"query exceeded the {self.timeout_s:g} s time limit; its worker was "
                                         "stopped")
+            if self._closed:
+                raise StoreError("the server is shutting down; retry when it is back")
             raise StoreError("the query worker died evaluating this query; it has been replaced")
         status, a, b, rss = reply
         if rss > self.max_worker_rss:
@@ -281,17 +299,32 @@ class ProcessRunner:
             return a, b
         raise _ERRORS.get(a, StoreError)(b)
 
+    def _generation(self) -> tuple[int, bool]:
+        """The store's write generation, and whether it is settled (no write in progress).
+
+        The store bumps its generation before a write lands, so a view opened mid-write may miss it:
+        such a view is keyed as unsettled, and the settled key that follows makes the worker reopen.
+        Never waits for the write lock, so a long write cannot stall the queries.
+        """
+        lock = self.world.store.write_lock
+        settled = lock.acquire(blocking=False)
+        try:
+            return getattr(self.world.store, "generation", 0), settled
+        finally:
+            if settled:
+                lock.release()
+
     async def run(self, job: QueryJob) -> tuple[bytes, str]:
         deadline = time.monotonic() + self.timeout_s
         return await asyncio.get_running_loop().run_in_executor(self._waiters, self._call, job, deadline)
 
     def close(self) -> None:
-        self._closed = True
-        while True:
-            try:
-                self._idle.get_nowait().kill()
-            except queue.Empty:
-                break
+        """Stop every worker, busy ones too (their waiting requests get 503 at once)."""
+        with self._lock:
+            self._closed = True
+            workers, self._all = self._all, set()
+        for worker in workers:
+            worker.kill()
         self._waiters.shutdown(wait=False, cancel_futures=True)
 
 

@@ -8,6 +8,7 @@ back to the system with it.
 from __future__ import annotations
 
 import os
+import sys
 from multiprocessing.connection import Connection
 from typing import Any
 
@@ -74,7 +75,7 @@ def answer(store: ox.Store, job: dict[str, Any]) -> tuple[str, Any, Any]:
 
 
 def main(conn: Connection, path: str) -> None:
-    """Serve jobs until the pipe closes; reopen the store whenever the writer's generation moved on."""
+    """Serve jobs until the pipe closes; reopen the store whenever the writer's generation key changed."""
     store, generation = None, None
     while True:
         try:
@@ -90,6 +91,10 @@ def main(conn: Connection, path: str) -> None:
                 continue
             generation = job["generation"]
         conn.send((*answer(store, job), rss_bytes()))
+
+
+if __name__ == "__main__":  # python -m api.query_worker STORE_PATH FD (started by api.query_runner)
+    main(Connection(int(sys.argv[2])), sys.argv[1])
 
 
 __all__ = ["answer", "main", "rss_bytes"]

@@ -8,7 +8,7 @@ scoped to some homes queries only those homes (and the ontology): naming another
 from __future__ import annotations
 
 import asyncio
-from typing import Any, Optional
+from typing import Optional
 
 from fastapi import APIRouter, FastAPI, Query, Request
 from fastapi.responses import Response
@@ -21,11 +21,20 @@ from semantic_twin.world import World, with_prefixes
 
 from .auth import Auth, Principal
 from .errors import ApiError, error_response, error_responses, exception_response
+from .objects import json_response
 from .query_runner import QueryJob, QueryRunner
 from .sparql_protocol import (FORM, GRAPH_TYPES, RESULT_TYPES, NotAcceptable, Operation, ProtocolError,
                               QueryDataset, parse_operation, query_dataset, update_target)
 
 _ONTOLOGY = [codec.ONTOLOGY_GRAPH, codec.INFERRED_GRAPH]
+
+
+async def _guard(text: str, limits: QueryLimits) -> None:
+    """`sparql_guard.check`, off the event loop for long texts (lexing 1 MiB takes most of a second)."""
+    if len(text) > 10_000:
+        await asyncio.to_thread(sparql_guard.check, text, limits)
+    else:
+        sparql_guard.check(text, limits)
 
 
 async def _operation(request: Request, kind: str) -> Operation:
@@ -91,7 +100,7 @@ def install_sparql(app: FastAPI, world: World, runner: QueryRunner, auth: Auth, 
         try:
             who = auth.reader(request)
             op = await _operation(request, "query")
-            sparql_guard.check(op.text, limits)
+            await _guard(op.text, limits)
             protocol_ds = query_dataset(op)
             ds = confine(who, op.text, protocol_ds)
             base = base_iri(request, protocol_ds.home)
@@ -161,7 +170,7 @@ def install_sparql(app: FastAPI, world: World, runner: QueryRunner, auth: Auth, 
             op = await _operation(request, "update")
             target = update_target(op, default_home)
             auth.require(request, "write", target)
-            sparql_guard.check(op.text, limits)
+            await _guard(op.text, limits)
             async with update_lock:
                 text = f"BASE <{base_iri(request, op.values('home')[0] if op.values('home') else None)}>\n" + op.text
                 changed = await asyncio.get_running_loop().run_in_executor(None, _update, world, text, target)
@@ -169,7 +178,7 @@ def install_sparql(app: FastAPI, world: World, runner: QueryRunner, auth: Auth, 
             return error_response(exc.status, exc.error, exc.detail)
         except (TwinError, ApiError) as exc:
             return exception_response(exc)
-        return Response(_json({"home": target, "changed": changed}), media_type="application/json")
+        return json_response({"home": target, "changed": changed})
 
     app.include_router(router)
     # The hot path: a plain Starlette route placed before the documented FastAPI routes, so that
@@ -184,12 +193,6 @@ def _update(world: World, text: str, home: str) -> list[str]:
     except RuntimeError as exc:
         # pyoxigraph's evaluation errors (DROP GRAPH of a missing graph, a failing operation in a sequence)
         raise InvalidQueryError(f"SPARQL update failed: {exc}") from None
-
-
-def _json(data: Any) -> bytes:
-    import json
-
-    return json.dumps(data, separators=(",", ":")).encode()
 
 
 __all__ = ["confine", "install_sparql"]

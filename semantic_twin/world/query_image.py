@@ -14,16 +14,11 @@ import pyoxigraph as ox
 
 from .. import codec
 from ..codec import home_iri
-from ..ontology import H, RDFS, Ontology
+from ..ontology import Ontology
 from ..sparql_text import has_dataset_clause, tokens
 from ..store import QueryResult
 from .image import HomeState, home_ntriples
-
-
-def inferred_ntriples(onto: Ontology) -> list[str]:
-    """The ontology's inferred subclass edges as N-Triples lines."""
-    return [f"<{H}{c}> <{RDFS}subClassOf> <{H}{a}> ."
-            for c, ancestors in sorted(onto.ancestors.items()) for a in sorted(ancestors)]
+from .ontology_graphs import inferred_ntriples
 
 
 def answers_from_copy(sparql: str) -> bool:
