@@ -25,7 +25,7 @@ _EXPORTS = {
     "Pose": "objects", "Size": "objects", "TwinObject": "objects", "Relations": "objects",
     "ID_PATTERN": "objects", "check_id": "objects",
     "Room": "codec",
-    "Store": "store", "EmbeddedStore": "store", "RemoteStore": "store", "open_store": "store",
+    "Store": "store", "EmbeddedStore": "store", "RemoteStore": "store", "open_store": "store_url",
     "TwinClient": "client", "ApiError": "client", "AuthError": "client",
     "Planner": "tasks", "simulate": "tasks", "FeasibilityResult": "tasks",
     "TwinError": "errors", "InvalidIdError": "errors", "InvalidGeometryError": "errors",

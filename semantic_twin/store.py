@@ -315,25 +315,3 @@ def decode_results(content: bytes, content_type: str) -> QueryResult | None:
     if ctype == "application/n-triples":
         return [ox.Triple(t.subject, t.predicate, t.object) for t in ox.parse(content, format=ox.RdfFormat.N_TRIPLES)]
     return None
-
-
-def open_store(data_dir: Path | None = None, url: str | None = None) -> Store:
-    """The embedded store in `data_dir` (memory if None), or the remote store at `url` (several, comma-separated:
-    a fleet, see `fleet`)."""
-    if url is not None:
-        urls = [u.strip() for u in url.split(",") if u.strip()] or [url]
-        if len(urls) > 1:
-            from .fleet import FleetStore  # the fleet is made of this module's stores
-
-            return FleetStore([remote_store(u) for u in urls], urls)
-        return remote_store(urls[0])
-    return EmbeddedStore(data_dir)
-
-
-def remote_store(url: str) -> Store:
-    """The store at one server URL: `virtuoso+http://…` takes the Virtuoso adapter, any other the plain protocol."""
-    if url.startswith("virtuoso+"):
-        from .virtuoso import VirtuosoStore  # an adapter of RemoteStore
-
-        return VirtuosoStore(url[len("virtuoso+"):])
-    return RemoteStore(url)

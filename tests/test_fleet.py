@@ -15,7 +15,7 @@ from semantic_twin import errors as E
 from semantic_twin.client import TwinClient
 from semantic_twin.fleet import DIRECTORY_GRAPH, STORED_ON, FleetStore
 from semantic_twin.ontology import Ontology
-from semantic_twin.store import open_store
+from semantic_twin.store_url import open_store
 from semantic_twin.world import World
 from semantic_twin.world.scene import bundled_scene
 

@@ -16,7 +16,8 @@ from ..codec import Fact, Room, Rooms, decode_home, home_iri, spec_to_object
 from ..errors import DuplicateHomeError, DuplicateObjectError, TwinError, UnknownHomeError, WriteConflictError
 from ..objects import Pose, Size, TwinObject, check_id
 from ..ontology import H, RDFS, Ontology
-from ..store import EmbeddedStore, QueryResult, Revision, Store, open_store
+from ..store import EmbeddedStore, QueryResult, Revision, Store
+from ..store_url import open_store
 from ..thermal import thermal_check
 from . import questions, snapshot
 from .confined_update import confined_changes
