@@ -17,12 +17,13 @@ from fastapi.responses import Response
 
 from semantic_twin.errors import TwinError
 from semantic_twin.objects import Pose, Size, TwinObject
+from semantic_twin.times import parse_time
 from semantic_twin.world import World
 
 from . import models as M
 from .auth import Auth
 from .errors import ApiError, error_responses
-from .filters import FILTER_DOC, parse_filters
+from .filters import AT_DOC, FILTER_DOC, parse_filters
 from .limits import json_body
 
 ID_PATTERN = r"^[A-Za-z][A-Za-z0-9_\-]{0,127}$"
@@ -140,7 +141,8 @@ def objects_router(world: World, auth: Auth, *, default_home: str) -> APIRouter:
     def list_objects(request: Request, home: str = HomeP) -> Response:
         """Objects matching every filter, ordered by id; state filters are `name=value` (e.g. `isOpen=false`)."""
         f = parse_filters(request)
-        found = world.objects(home, affordance=f.get("affordance"), cls=f.get("class"), room=f.get("room"),
+        source = world.at(home, f["at"]) if "at" in f else world
+        found = source.objects(home, affordance=f.get("affordance"), cls=f.get("class"), room=f.get("room"),
                               state=f["state"], inside=f.get("inside"), on_top_of=f.get("onTopOf"),
                               near=f.get("near"))
         offset = f.get("offset", 0)
@@ -151,9 +153,11 @@ def objects_router(world: World, auth: Auth, *, default_home: str) -> APIRouter:
     route("GET", "/objects", list_objects, deps=read, response_model=M.ObjectsPage, tags=["objects"], responses=reads,
           openapi_extra={"parameters": FILTER_DOC})
 
-    def get_object(home: str = HomeP, oid: str = IdP) -> Response:
-        """One object (types include inferred ones; relations and thermal links are derived)."""
-        return json_response(world.get(home, oid).as_dict())
+    def get_object(home: str = HomeP, oid: str = IdP,
+                   at: str | None = Query(None, max_length=64, description=AT_DOC["description"])) -> Response:
+        """One object (types include inferred ones; relations and thermal links are derived), now or `at` a time."""
+        source = world.at(home, parse_time(at, "at")) if at is not None else world
+        return json_response(source.get(home, oid).as_dict())
 
     route("GET", "/objects/{oid}", get_object, deps=read, response_model=M.ObjectOut, tags=["objects"],
           responses=reads)
@@ -162,7 +166,7 @@ def objects_router(world: World, auth: Auth, *, default_home: str) -> APIRouter:
         """Add an object; derived fields in the body (types, relations, …) are ignored and recomputed."""
         o = world.add(home, id=body.id, cls=body.cls, pose=body.pose.model_dump(), size=body.size.model_dump(),
                       state=body.state, mass_kg=body.mass, material=body.material, room=body.room,
-                      label=body.label)
+                      label=body.label, source="rest")
         return json_response(o.as_dict(), 201)
 
     route("POST", "/objects", create_object, deps=write, response_model=M.ObjectOut, status_code=201,
@@ -184,14 +188,14 @@ def objects_router(world: World, auth: Auth, *, default_home: str) -> APIRouter:
                        mass_kg=body.mass, material=body.material, label=body.label, room=body.room)
         if not _changes_anything(current, changes):
             return json_response(current.as_dict())
-        return json_response(world.update(home, oid, **changes).as_dict())
+        return json_response(world.update(home, oid, **changes, source="rest").as_dict())
 
     route("PATCH", "/objects/{oid}", patch_object, deps=write, response_model=M.ObjectOut, tags=["objects"],
           responses=writes)
 
     def delete_object(home: str = HomeP, oid: str = IdP) -> Response:
         """Delete an object; relations that pointed at it are recomputed."""
-        world.remove(home, oid)
+        world.remove(home, oid, source="rest")
         return Response(status_code=204)
 
     route("DELETE", "/objects/{oid}", delete_object, deps=write, status_code=204, tags=["objects"],

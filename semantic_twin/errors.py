@@ -51,6 +51,14 @@ class InvalidGeometryError(TwinError):
     """A pose or size that is NaN, infinite, negative or absurd for a household."""
 
 
+class InvalidRobotStateError(TwinError):
+    """A robot state message with an unknown joint, a NaN, or a value outside the URDF limits."""
+
+
+class InvalidTimeError(TwinError):
+    """A time that is neither RFC 3339 nor epoch seconds, or one outside the recorded history."""
+
+
 class InvalidQueryError(TwinError):
     """Malformed SPARQL, or a query/update kind that is not allowed where it was sent."""
 
@@ -69,3 +77,11 @@ class WriteConflictError(StoreError):
 
 class AddressInUseError(TwinError):
     """The host and port a server was asked to listen on are taken or cannot be bound."""
+
+
+class InvalidCommandError(TwinError):
+    """A robot command of an unknown kind, or with a malformed trajectory, goal or tolerance."""
+
+
+class UnknownCommandError(UnknownObjectError):
+    """A command or job id the twin does not know."""

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import logging
 import threading
+import time
 import uuid
 from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
@@ -14,17 +15,22 @@ import pyoxigraph as ox
 from .. import codec
 from ..codec import Fact, Room, Rooms, decode_home, home_iri, spec_to_object
 from ..errors import DuplicateHomeError, DuplicateObjectError, TwinError, UnknownHomeError, WriteConflictError
+from ..events import Event, event_quads, events_graph, read_counter
+from ..history import thinnable
+from ..live import LiveHome
+from ..live_world import DEFAULT_ROBOT_HISTORY_HZ, LiveTwin, RobotKit
 from ..objects import Pose, Size, TwinObject, check_id
 from ..ontology import H, RDFS, Ontology
+from ..robot_state import RobotState
 from ..store import EmbeddedStore, QueryResult, Revision, Store
 from ..store_url import open_store
 from ..thermal import thermal_check
 from . import questions, snapshot
 from .confined_update import confined_changes
+from .query_image import QueryImage, answers_from_copy
 from .derivation import derive_all, derive_changes, restore_index
 from .image import HomeState, apply_to_image, fact_diff, home_ntriples
 from .ontology_graphs import sync_ontology
-from .query_image import QueryImage, answers_from_copy
 from .scene import bundled_scene, read_scene
 
 _log = logging.getLogger(__name__)
@@ -38,13 +44,21 @@ def with_prefixes(sparql: str) -> str:
     return PREFIXES + sparql if "PREFIX :" not in sparql else sparql
 
 
-class World:
-    """A store of homes, each a named graph of objects whose types, relations and thermal links stay derived."""
+class World(LiveTwin):
+    """A store of homes, each a named graph of objects whose types, relations and thermal links stay derived.
 
-    def __init__(self, store: Store, ontology: Ontology) -> None:
+    Every committed change appends one event (`events`, `subscribe`) in the same transaction; robots
+    take state messages (`set_robot_state`); the past is read with `at` and `history`.
+    """
+
+    def __init__(self, store: Store, ontology: Ontology, *,
+                 robot_history_hz: float = DEFAULT_ROBOT_HISTORY_HZ) -> None:
         self.store = store
         self.ontology = ontology
+        self.robot_history_hz = robot_history_hz
         self._homes: dict[str, HomeState] = {}
+        self._live: dict[str, LiveHome] = {}
+        self._kit = RobotKit()
         self._lock = threading.RLock()
         self._listeners: list[Listener] = []
         # In-memory copies for home-scoped queries (see query_image), kept only for the embedded store,
@@ -62,11 +76,12 @@ class World:
 
     @classmethod
     def open(cls, data_dir: Path | None = None, *, store_url: str | None = None,
-             ontology: Ontology | None = None) -> World:
+             ontology: Ontology | None = None, robot_history_hz: float = DEFAULT_ROBOT_HISTORY_HZ) -> World:
         """The world in the embedded store at `data_dir` (memory if None) or the remote store at `store_url`."""
         cache = Path(data_dir) / "cache" if data_dir is not None else None
         onto = ontology or Ontology.bundled(cache_dir=cache)
-        return cls(open_store(Path(data_dir) / "store" if data_dir is not None else None, store_url), onto)
+        return cls(open_store(Path(data_dir) / "store" if data_dir is not None else None, store_url), onto,
+                   robot_history_hz=robot_history_hz)
 
     def close(self) -> None:
         """Write image snapshots of the cached homes (where the store keeps them), then close the store."""
@@ -115,10 +130,11 @@ class World:
         """Delete a home and everything in it."""
         with self._lock, self.store.write_lock:
             self._home(home)
-            self.store.update(f"DROP GRAPH <{home_iri(home)}>")
+            self.store.update(f"DROP GRAPH <{home_iri(home)}> ; DROP SILENT GRAPH <{events_graph(home)}>")
             self._homes.pop(home, None)
             if self._query_image is not None and self._query_image.home == home:
                 self._query_image = None
+            self._live.pop(home, None)
 
     def _write_new_home(self, home: str, label: str | None, rooms: dict[str, Room],
                         objects: dict[str, TwinObject], extras: dict[str, frozenset[Fact]],
@@ -134,9 +150,14 @@ class World:
             # loader is safe here because the home only counts as present once its revision lands.
             self.store.update(f"DROP SILENT GRAPH <{g}>")
             self.store.load("\n".join(home_ntriples(state)).encode(), ox.RdfFormat.N_TRIPLES, g, atomic=False)
-            # The revision triple is written last: a home without one is an interrupted load.
-            self.store.update(f'INSERT DATA {{ GRAPH <{g}> {{ <{g}> <{codec.REVISION}> "{state.revision}" }} }}')
+            # The revision triple is written last: a home without one is an interrupted load. The creation
+            # event (every object) goes in the same update, so a home never exists without its history.
+            created = Event(1, time.time(), "create", dict(state.objects))
+            _, ev_insert = event_quads(home, [created], None, (1, created.time), {}, {})
+            self.store.update(f"DROP SILENT GRAPH <{events_graph(home)}> ;\n"
+                              f'INSERT DATA {{ GRAPH <{g}> {{ <{g}> <{codec.REVISION}> "{state.revision}" }} {ev_insert} }}')
             self._homes[home] = state
+            self._live[home] = LiveHome((1, created.time))
 
     # --- the image cache -----------------------------------------------------------------------
     def _home(self, home: str) -> HomeState:
@@ -173,15 +194,37 @@ class World:
 
     # --- writes --------------------------------------------------------------------------------
     def _apply(self, st: HomeState, targets: Mapping[str, TwinObject | None],
-               new_extras: Mapping[str, frozenset[Fact]] | None = None) -> dict[str, TwinObject | None]:
-        """Derive the consequences of changing some objects, commit them as one write, return the changes."""
+               new_extras: Mapping[str, frozenset[Fact]] | None = None, *, source: str = "python",
+               robots: Mapping[str, RobotState] | None = None, sample: bool = True) -> dict[str, TwinObject | None]:
+        """Derive the consequences of changing some objects, commit them with their event as one write.
+
+        `source` names the write's path in its event; `robots` are robot states set by it; `sample`
+        False makes a robot-only event live-only (streamed, not stored in the history).
+        """
         changes, undo = derive_changes(self.ontology, st, targets)
         new_extras = new_extras or {}
         deletes, inserts = fact_diff(st, changes, new_extras)
         g = home_iri(st.id)
         revision = Revision(g, codec.REVISION, tuple(st.revision.split("|")), uuid.uuid4().hex)
+        robots = dict(robots or {})
+        live = self._live_home(st)
+        if self.store.generation is None:
+            live.counter = read_counter(self.store.values, st.id)  # another process may have written
+        stored: list[Event] = []
+        if live.counter is None:  # a home from before events: its first write records it whole first
+            stored.append(Event(1, time.time(), "create", dict(st.objects)))
+        seq, last_time = live.counter or (stored[0].seq, stored[0].time)
+        # Event times never decrease; a robot's messages carry its own clock.
+        t = max(last_time, *(r.time for r in robots.values())) if robots else max(last_time, time.time())
+        event = Event(seq + 1, t, source, changes, robots)
+        if source != "robot" or sample or not thinnable(event, {}):
+            stored.append(event)
+        else:
+            event = Event(event.seq, t, source, changes, robots, stored=False)
+        beside = event_quads(st.id, stored, live.counter, (event.seq, t), robots,
+                             {rid: live.stored_robots[rid] for rid in robots if rid in live.stored_robots})
         try:
-            current = self.store.commit(g, revision, deletes, inserts)
+            current = self.store.commit(g, revision, deletes, inserts, beside)
         except BaseException as exc:
             restore_index(st, undo)  # the store refused the write: nothing changed
             if isinstance(exc, WriteConflictError):
@@ -197,6 +240,17 @@ class World:
                 self._query_image = None
         apply_to_image(st, changes, new_extras, revision.new)
         st.seen_generation = self.store.generation
+        live.counter = (event.seq, t)
+        live.stored_robots.update(robots)
+        for rid, state in robots.items():
+            if event.stored and rid in live.robots:
+                live.robots[rid].last_sample = state.time
+        for e in stored:  # published under the world's lock: subscribers see seq order
+            live.hub.publish(e)
+            if live.history is not None:
+                live.history.add(e)
+        if not event.stored:
+            live.hub.publish(event)
         for listener in list(self._listeners):
             try:
                 listener(st.id, changes)
@@ -206,8 +260,8 @@ class World:
 
     def add(self, home: str, *, id: str, cls: str, pose: Pose | Mapping[str, float], size: Size | Mapping[str, float],
             state: Mapping[str, Any] | None = None, mass_kg: float | None = None, material: str | None = None,
-            room: str | None = None, label: str | None = None) -> TwinObject:
-        """Add one object; its types, relations and thermal links are derived."""
+            room: str | None = None, label: str | None = None, source: str = "python") -> TwinObject:
+        """Add one object; its types, relations and thermal links are derived (`source` names the path in its event)."""
         with self._lock, self.store.write_lock:
             st = self._home(home)
             spec = dict(id=id, cls=cls, pose=pose, size=size, state=state, mass_kg=mass_kg, material=material,
@@ -215,12 +269,12 @@ class World:
             obj = spec_to_object(spec, self.ontology, st.rooms)
             if obj.id in st.objects or obj.id in st.rooms:
                 raise DuplicateObjectError(f"object {obj.id!r} already exists in home {home!r}")
-            return self._apply(st, {obj.id: obj})[obj.id]  # type: ignore[return-value]
+            return self._apply(st, {obj.id: obj}, source=source)[obj.id]  # type: ignore[return-value]
 
     def update(self, home: str, oid: str, *, pose: Pose | Mapping[str, float] | None = None,
                size: Size | Mapping[str, float] | None = None, state: Mapping[str, Any] | None = None,
                mass_kg: float | None = None, material: str | None = None, label: str | None = None,
-               room: str | None = None) -> TwinObject:
+               room: str | None = None, source: str = "python") -> TwinObject:
         """Change an object's pose (coordinates not given are kept), size, states (merged), mass, material, label or room."""
         with self._lock, self.store.write_lock:
             st = self._home(home)
@@ -241,20 +295,21 @@ class World:
             # The states given here are the change; the rest of the old state is what they must agree with.
             kept = {k: v for k, v in old.state.items() if k not in state} if state else old.state
             obj = spec_to_object(spec, self.ontology, st.rooms, kept)
-            return self._apply(st, {oid: obj})[oid]  # type: ignore[return-value]
+            return self._apply(st, {oid: obj}, source=source)[oid]  # type: ignore[return-value]
 
-    def move(self, home: str, oid: str, pose: Pose | Mapping[str, float]) -> TwinObject:
+    def move(self, home: str, oid: str, pose: Pose | Mapping[str, float], *, source: str = "python") -> TwinObject:
         """Set an object's pose; relations of what it touches are recomputed."""
-        return self.update(home, oid, pose=pose)
+        return self.update(home, oid, pose=pose, source=source)
 
-    def remove(self, home: str, oid: str) -> None:
+    def remove(self, home: str, oid: str, *, source: str = "python") -> None:
         """Delete an object; relations that pointed at it are recomputed."""
         with self._lock, self.store.write_lock:
             st = self._home(home)
             questions.get(st, oid)
-            self._apply(st, {oid: None})
+            self._apply(st, {oid: None}, source=source)
 
-    def apply_changes(self, home: str, objects: Mapping[str, TwinObject | None]) -> dict[str, TwinObject | None]:
+    def apply_changes(self, home: str, objects: Mapping[str, TwinObject | None], *,
+                      source: str = "python") -> dict[str, TwinObject | None]:
         """Set whole objects (None removes one) in one write, re-deriving what depends on them."""
         with self._lock, self.store.write_lock:
             st = self._home(home)
@@ -268,7 +323,7 @@ class World:
                                 material=o.material, room=o.room, label=o.label)
                     old = st.objects.get(oid)
                     targets[oid] = spec_to_object(spec, self.ontology, st.rooms, old.state if old else None)
-            return self._apply(st, targets) if targets else {}
+            return self._apply(st, targets, source=source) if targets else {}
 
     def fork(self, home: str) -> World:
         """An in-memory copy of one home (same ontology) to try changes on without touching this world."""
@@ -369,5 +424,5 @@ class World:
             st = self._home(home)
             changed, extras = confined_changes(st, self.ontology, self.store, with_prefixes(sparql))
             if changed:
-                self._apply(st, changed, extras)
+                self._apply(st, changed, extras, source="sparql")
             return sorted(changed)
