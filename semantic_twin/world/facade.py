@@ -22,7 +22,8 @@ from ..live_world import DEFAULT_ROBOT_HISTORY_HZ, LiveTwin, RobotKit
 from ..objects import Pose, Size, TwinObject, check_id
 from ..ontology import H, RDFS, Ontology
 from ..robot_state import RobotState
-from ..store import EmbeddedStore, QueryResult, Revision, Store, open_store
+from ..store import EmbeddedStore, QueryResult, Revision, Store
+from ..store_url import open_store
 from ..thermal import thermal_check
 from . import questions, snapshot
 from .confined_update import confined_changes
