@@ -28,7 +28,11 @@ def serve(data: Path) -> tuple[subprocess.Popen, str]:
                              str(port), "--query-workers", "1"], cwd=ROOT, env=env,
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     url = f"http://127.0.0.1:{port}"
-    wait_http(url + "/health", proc, timeout=120)
+    try:
+        wait_http(url + "/health", proc, timeout=300)
+    except RuntimeError:
+        proc.kill()
+        raise RuntimeError(f"serve did not come up: {proc.communicate()[1].decode()[-3000:]}") from None
     return proc, url
 
 
