@@ -162,6 +162,10 @@ class _Run:
         state = state_of(self.home, robot.id)
         if state.time == 0.0:
             return None
+        model = self.p.reach.robot
+        torso = model.locked_configuration[model.full_model.joints[model.full_model.getJointId("torso_lift_joint")].idx_q]
+        if abs(state.joints.get("torso_lift_joint", 0.0) - torso) > 0.01:
+            return None  # the planning model's torso is fixed elsewhere: the live arm would be posed wrongly in it
         return np.array([state.joints[n] for n in self.p.reach.robot.joint_names])
 
     def _reach(self, purpose: str, subject: TwinObject, target: GraspObject | None = None,
