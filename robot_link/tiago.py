@@ -17,8 +17,11 @@ HAND_OPEN: tuple[float, ...] = (0.0, 0.0, 0.0)  # the hand's postures are the tw
 BASE_LINEAR_M_S = 1.0
 BASE_ANGULAR_RAD_S = 1.05
 
-# The arm's start posture: the model's neutral one (the twin's default, clear of self-collision)
-ARM_HOME: tuple[float, ...] = (0.0,) * 7
+# The arm's start posture: the planner's ready posture, clear of self-collision with the solid (convex-hull)
+# links; the model's all-zero posture puts the fingers into the torso. A copy of
+# kinematics.grasp.READY_CONFIGURATION, because the ROS nodes run under Debian's python3 without Pinocchio
+# (tests/test_robot_sim.py holds the two equal).
+ARM_HOME: tuple[float, ...] = (0.86, 0.101, -3.142, 1.591, 0.936, -1.277, -1.104)
 
 CONTROLLER_OF_KIND = {"arm_trajectory": "arm", "torso_trajectory": "torso", "head_trajectory": "head"}
 JOINTS_OF_CONTROLLER = {"arm": ARM_JOINTS, "torso": TORSO_JOINTS, "head": HEAD_JOINTS, "hand": HAND_JOINTS}

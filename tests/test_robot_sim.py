@@ -120,3 +120,10 @@ def test_partial_sender_puts_what_changed_and_everything_after_a_failure() -> No
     send({"time": 4.0, "joints": {"a": 1.5, "b": 2.5}, "base": base})
     assert got == [{"time": 1.0, "joints": {"a": 1.0, "b": 2.0}, "base": base}, {"time": 2.0, "joints": {"a": 1.5}},
                    {"time": 4.0, "joints": {"a": 1.5, "b": 2.5}, "base": base}]
+
+
+def test_the_simulated_arm_starts_at_the_planners_ready_posture() -> None:
+    from kinematics.grasp import READY_CONFIGURATION
+    from robot_link.tiago import ARM_HOME
+
+    assert ARM_HOME == READY_CONFIGURATION
