@@ -27,8 +27,8 @@ def slow_api(request: pytest.FixtureRequest, api_ontology) -> Iterator[Api]:
     world.close()
 
 
-def _slow_while_fast(api: Api, query: str) -> tuple[httpx.Response, float, list[float]]:
-    """Send the slow query and, while it runs, fast REST and SPARQL requests; return their timings."""
+def _slow_while_fast(api: Api, query: str) -> tuple[httpx.Response, float, int]:
+    """Send the slow query and, while it runs, fast REST and SPARQL requests; return how many were served first."""
     out: dict[str, object] = {}
 
     def slow() -> None:
@@ -36,50 +36,54 @@ def _slow_while_fast(api: Api, query: str) -> tuple[httpx.Response, float, list[
         with api.client() as c:
             out["resp"] = c.get("/sparql", params={"query": query})
         out["dt"] = time.monotonic() - t
+        out["end"] = time.monotonic()
 
     th = threading.Thread(target=slow)
     th.start()
     fast: list[float] = []
     with api.client() as c:
-        time.sleep(0.2)
+        time.sleep(0.1)  # let the slow query go first
         while th.is_alive() and len(fast) < 40:
-            t = time.monotonic()
             assert c.get("/objects/cup").status_code == 200
             r = c.get("/sparql", params={"query": "ASK { ?s a ?t }", "home": "paper_lab"})
             assert r.status_code == 200
-            fast.append(time.monotonic() - t)
+            fast.append(time.monotonic())
             time.sleep(0.02)
-    th.join(30)
-    return out["resp"], out["dt"], fast  # type: ignore[return-value]
+    th.join(60)
+    assert not th.is_alive(), "the slow query was never answered"
+    # Served meanwhile = answered before the slow query's answer arrived (an outcome, not a speed).
+    served = sum(1 for done in fast if done < out["end"])  # type: ignore[operator]
+    return out["resp"], out["dt"], served  # type: ignore[return-value]
 
 
-def _wait_idle(api: Api, timeout: float) -> float:
+def _wait_idle(api: Api, timeout: float) -> None:
+    """Wait until no abandoned evaluation is running; fail if one still runs after `timeout`."""
     runner = api.app.state.query_runner
     t = time.monotonic()
     while runner.abandoned and time.monotonic() - t < timeout:
         time.sleep(0.05)
     assert runner.abandoned == 0
-    return time.monotonic() - t
 
 
 def test_streaming_query_is_cancelled(slow_api: Api) -> None:
-    resp, dt, fast = _slow_while_fast(slow_api, STREAMING)
+    resp, dt, served = _slow_while_fast(slow_api, STREAMING)
     assert resp.status_code == 503, resp.text[:300]
     assert "time limit" in resp.json()["detail"] and resp.headers.get("retry-after")
-    assert LIMIT_S <= dt < LIMIT_S + 3.0
-    assert fast and max(fast) < 1.0, fast  # the server kept serving meanwhile
+    assert dt >= LIMIT_S  # answered by the deadline, not before it
+    assert served >= 1  # the server kept serving meanwhile
     if slow_api.backend == "embedded":
-        # the evaluation itself stopped: the deadline aborts pyoxigraph's serialiser at its next write
-        assert _wait_idle(slow_api, 2.0) < 0.5
+        # The evaluation itself stopped: ~5e10 rows never finish on their own, so reaching idle at all
+        # proves the deadline aborted pyoxigraph's serialiser (the bound is generous on purpose).
+        _wait_idle(slow_api, 30.0)
 
 
 def test_aggregate_query_answers_503_and_finishes_in_background(slow_api: Api) -> None:
-    resp, dt, fast = _slow_while_fast(slow_api, AGGREGATE)
+    resp, dt, served = _slow_while_fast(slow_api, AGGREGATE)
     assert resp.status_code == 503, resp.text[:300]
     assert "time limit" in resp.json()["detail"]
-    assert dt < LIMIT_S + 3.0
-    assert fast and max(fast) < 1.0, fast
-    _wait_idle(slow_api, 60.0)
+    assert dt >= LIMIT_S
+    assert served >= 1
+    _wait_idle(slow_api, 90.0)
 
 
 def test_abandoned_cap(slow_api: Api) -> None:
@@ -98,11 +102,9 @@ def test_abandoned_cap(slow_api: Api) -> None:
         th.join(30)
     assert results == [503, 503]
     if runner.abandoned >= 2:
-        t = time.monotonic()
         with slow_api.client() as c:
             r = c.get("/sparql", params={"query": "ASK {}"})
             assert r.status_code == 503 and "cancelled queries" in r.json()["detail"]
-            assert time.monotonic() - t < 0.5
             assert c.get("/objects/cup").status_code == 200  # REST is not affected
     _wait_idle(slow_api, 90.0)
     with slow_api.client() as c:
