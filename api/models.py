@@ -22,6 +22,15 @@ class PoseIn(_In):
     yaw: float = Field(0.0, description="rad about z")
 
 
+class PosePatch(_In):
+    """A pose change: the coordinates not given keep their current values."""
+
+    x: Optional[float] = Field(None, description="m, home frame; kept if absent")
+    y: Optional[float] = Field(None, description="m, home frame; kept if absent")
+    z: Optional[float] = Field(None, description="m, bottom face of the bounding box; kept if absent")
+    yaw: Optional[float] = Field(None, description="rad about z; kept if absent")
+
+
 
 
 class SizeIn(_In):
@@ -68,7 +77,7 @@ class ObjectPatch(_Derived):
 
     id: Optional[str] = Field(None, max_length=128)
     cls: Optional[str] = Field(None, alias="class", max_length=128)
-    pose: Optional[PoseIn] = None
+    pose: Optional[PosePatch] = None
     size: Optional[SizeIn] = None
     state: Optional[dict[str, StateValue]] = None
     mass: Optional[float] = Field(None, gt=0, description="kg")

@@ -7,6 +7,7 @@ in its thread pool and a slow call never blocks the event loop.
 
 from __future__ import annotations
 
+import dataclasses
 import inspect
 import json
 from collections.abc import Callable
@@ -47,7 +48,7 @@ def _changes_anything(current: TwinObject, changes: dict[str, Any]) -> bool:
             continue
         if name in fields:
             try:
-                value = fields[name](**value)
+                value = fields[name](**{**dataclasses.asdict(getattr(current, name)), **value})
             except TwinError:
                 return True  # invalid: let the world refuse it with its own message
         if name == "state":
@@ -183,7 +184,7 @@ def objects_router(world: World, auth: Auth, *, default_home: str) -> APIRouter:
         if body.cls is not None and body.cls != current.cls:
             raise ApiError(422, "UnknownClassError", f"an object's class cannot change ({current.cls} → {body.cls}); "
                                                      "delete it and add a new one")
-        changes = dict(pose=body.pose.model_dump() if body.pose else None,
+        changes = dict(pose=body.pose.model_dump(exclude_none=True) if body.pose else None,
                        size=body.size.model_dump() if body.size else None, state=body.state,
                        mass_kg=body.mass, material=body.material, label=body.label, room=body.room)
         if not _changes_anything(current, changes):

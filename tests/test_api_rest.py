@@ -126,6 +126,24 @@ def test_write_cycle(http: httpx.Client, api: Api) -> None:
     assert http.get("/objects/cup9").status_code == 404
 
 
+def test_patch_with_only_x_and_y_keeps_z_and_yaw(http: httpx.Client, api: Api) -> None:
+    cup = dict(NEW_CUP, pose={"x": 3.0, "y": -3.3, "z": 0.75, "yaw": 0.5})
+    assert http.post("/objects", json=cup, headers=AUTH).status_code == 201
+    try:
+        r = http.patch("/objects/cup9", json={"pose": {"x": 3.1, "y": -3.35}}, headers=AUTH)
+        assert r.status_code == 200, r.text
+        pose = r.json()["pose"]
+        assert (pose["x"], pose["y"]) == pytest.approx((3.1, -3.35))
+        assert (pose["z"], pose["yaw"]) == pytest.approx((0.75, 0.5))  # not dropped to the floor
+        assert r.json()["relations"]["onTopOf"] == "table2"
+        assert api.world.get("paper_lab", "cup9").pose.z == pytest.approx(0.75)
+        # Only z given: x, y and yaw stay.
+        pose = http.patch("/objects/cup9", json={"pose": {"z": 0.8}}, headers=AUTH).json()["pose"]
+        assert (pose["x"], pose["y"], pose["z"], pose["yaw"]) == pytest.approx((3.1, -3.35, 0.8, 0.5))
+    finally:
+        http.delete("/objects/cup9", headers=AUTH)
+
+
 def _refused(http: httpx.Client, api: Api, method: str, path: str, status: int, **kw: object) -> dict:
     before = snapshot(api.world)
     r = http.request(method, path, **kw)  # type: ignore[arg-type]
