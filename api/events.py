@@ -16,12 +16,13 @@ from starlette.concurrency import run_in_threadpool
 
 from semantic_twin.errors import InvalidTimeError
 from semantic_twin.events import Event, Subscription
+from semantic_twin.objects import ID_PATTERN
 from semantic_twin.times import parse_time
 from semantic_twin.world import World
 
 from .auth import Auth
 from .errors import error_responses
-from .objects import ID_PATTERN, home_check, json_response
+from .objects import home_check, json_response
 
 KEEPALIVE_S = 15.0
 MAX_PAGE = 10_000

@@ -17,7 +17,7 @@ from fastapi import APIRouter, Depends, Path, Query, Request
 from fastapi.responses import Response
 
 from semantic_twin.errors import TwinError
-from semantic_twin.objects import Pose, Size, TwinObject
+from semantic_twin.objects import ID_PATTERN, Pose, Size, TwinObject
 from semantic_twin.times import parse_time
 from semantic_twin.world import World
 
@@ -26,9 +26,6 @@ from .auth import Auth
 from .errors import ApiError, error_responses
 from .filters import AT_DOC, FILTER_DOC, parse_filters
 from .limits import json_body
-
-ID_PATTERN = r"^[A-Za-z][A-Za-z0-9_\-]{0,127}$"
-
 
 def json_response(data: Any, status: int = 200) -> Response:
     """JSON without FastAPI's generic encoder (the world's dicts are already JSON-ready)."""
@@ -260,4 +257,4 @@ def objects_router(world: World, auth: Auth, *, default_home: str) -> APIRouter:
     return router
 
 
-__all__ = ["ID_PATTERN", "home_check", "json_response", "objects_router"]
+__all__ = ["home_check", "json_response", "objects_router"]

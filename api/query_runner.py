@@ -19,7 +19,6 @@ remote store the deadline is the HTTP call's timeout, so nothing runs on here.)
 from __future__ import annotations
 
 import asyncio
-import contextlib
 import queue
 import socket
 import subprocess
@@ -36,6 +35,7 @@ from typing import Any, Protocol
 import pyoxigraph as ox
 
 from semantic_twin.errors import InvalidQueryError, QueryTimeoutError, StoreError, TwinError
+from semantic_twin.store import EmbeddedStore
 from semantic_twin.world import World
 
 from .sparql_protocol import GRAPH_TYPES, RESULT_TYPES, NotAcceptable, negotiate
@@ -135,8 +135,8 @@ class ThreadRunner:
 
     def evaluate(self, job: QueryJob, deadline: float, cancelled: threading.Event) -> tuple[bytes, str]:
         """Run one query and serialise its result in the negotiated format (runs on a worker thread)."""
-        limit = getattr(self.world.store, "time_limit", None)  # RemoteStore: the HTTP call gets the deadline
-        with limit(deadline - time.monotonic()) if limit is not None else contextlib.nullcontext():
+        # RemoteStore: the HTTP call gets the deadline (the embedded store cannot interrupt a query)
+        with self.world.store.time_limit(deadline - time.monotonic()):
             try:
                 result = self.world.store.query(job.sparql, default_graph=job.default_graph,
                                                 named_graphs=job.named_graphs,
@@ -299,7 +299,7 @@ class ProcessRunner:
             return a, b
         raise _ERRORS.get(a, StoreError)(b)
 
-    def _generation(self) -> tuple[int, bool]:
+    def _generation(self) -> tuple[int | None, bool]:
         """The store's write generation, and whether it is settled (no write in progress).
 
         The store bumps its generation before a write lands, so a view opened mid-write may miss it:
@@ -309,7 +309,7 @@ class ProcessRunner:
         lock = self.world.store.write_lock
         settled = lock.acquire(blocking=False)
         try:
-            return getattr(self.world.store, "generation", 0), settled
+            return self.world.store.generation, settled
         finally:
             if settled:
                 lock.release()
@@ -331,7 +331,7 @@ class ProcessRunner:
 def make_runner(world: World, *, timeout_s: float, max_abandoned: int = 2, workers: int = 2,
                 isolation: str = "auto") -> ThreadRunner | ProcessRunner:
     """Worker processes for the embedded store on disk (`isolation='auto'` or 'process'), else threads."""
-    path = getattr(world.store, "path", None)
+    path = world.store.path if isinstance(world.store, EmbeddedStore) else None
     if isolation == "process" and path is None:
         raise ValueError("process isolation needs the embedded store on disk")
     if isolation != "thread" and path is not None:

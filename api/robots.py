@@ -15,13 +15,14 @@ from fastapi.responses import Response
 from starlette.concurrency import run_in_threadpool
 
 from semantic_twin.errors import TwinError
+from semantic_twin.objects import ID_PATTERN
 from semantic_twin.times import parse_time
 from semantic_twin.world import World
 
 from .auth import Auth
 from .errors import error_body, error_responses, status_of
 from .limits import json_body
-from .objects import ID_PATTERN, home_check, json_response
+from .objects import home_check, json_response
 STATE_SCHEMA: dict[str, Any] = {
     "type": "object", "additionalProperties": False,
     "properties": {

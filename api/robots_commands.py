@@ -17,6 +17,7 @@ from fastapi.responses import Response
 
 from semantic_twin.commands import CommandQueue, Sample
 from semantic_twin.errors import InvalidCommandError
+from semantic_twin.objects import ID_PATTERN
 from semantic_twin.jobs import JobBusyError, JobRunner, TaskRefusedError
 from semantic_twin.tasks import Planner
 from semantic_twin.world import World
@@ -27,7 +28,6 @@ from .limits import json_body
 from .objects import json_response
 from .tasks import TaskIn
 
-_ID = r"^[A-Za-z][A-Za-z0-9_\-]{0,127}$"
 FEED_PERIOD_S = 0.01
 
 
@@ -80,8 +80,8 @@ def robot_commands_router(world: World, auth: Auth, *, planner: Planner | None =
     router = APIRouter(tags=["robot commands"])
     errors = error_responses(400, 401, 403, 404, 409, 413, 415, 422, 429, 503)
     jobs: dict[str, str] = {}  # job id → home, for the auth check on a job
-    home_p = Path(..., pattern=_ID, description="home id")
-    robot_p = Path(..., pattern=_ID, description="robot id")
+    home_p = Path(..., pattern=ID_PATTERN, description="home id")
+    robot_p = Path(..., pattern=ID_PATTERN, description="robot id")
     cid_p = Path(..., pattern=r"^c[0-9]{1,18}$", description="command id")
     jid_p = Path(..., pattern=r"^j[0-9]{1,18}$", description="job id")
 

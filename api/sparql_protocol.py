@@ -9,6 +9,8 @@ from urllib.parse import parse_qsl
 
 import pyoxigraph as ox
 
+from semantic_twin.objects import ID_PATTERN
+
 # Offers in server preference order (the first one is the default for a missing Accept or */*).
 RESULT_TYPES: list[tuple[str, ox.QueryResultsFormat]] = [
     ("application/sparql-results+json", ox.QueryResultsFormat.JSON),
@@ -27,7 +29,7 @@ GRAPH_TYPES: list[tuple[str, ox.RdfFormat]] = [
     ("application/json", ox.RdfFormat.JSON_LD),
 ]
 FORM = "application/x-www-form-urlencoded"
-_ID = re.compile(r"^[A-Za-z][A-Za-z0-9_\-]{0,127}$")
+_ID = re.compile(ID_PATTERN)
 
 
 class NotAcceptable(Exception):

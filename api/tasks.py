@@ -13,6 +13,7 @@ from fastapi import APIRouter, Depends, Request
 from fastapi.responses import Response
 from pydantic import BaseModel, ConfigDict, Field
 
+from semantic_twin.objects import ID_PATTERN
 from semantic_twin.tasks import ACTIONS, Planner, PlanConflictError, TaskRequest, simulate
 from semantic_twin.world import World
 
@@ -21,7 +22,6 @@ from .errors import error_response, error_responses
 from .limits import json_body
 from .objects import json_response
 
-_ID = r"^[A-Za-z][A-Za-z0-9_\-]{0,127}$"
 
 
 class TaskIn(BaseModel):
@@ -30,12 +30,12 @@ class TaskIn(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
     action: str = Field(max_length=64, description=f"one of {', '.join(ACTIONS)}")
-    object: str = Field(pattern=_ID, description="object id")
-    appliance: Optional[str] = Field(None, pattern=_ID, description="heat/cool: the appliance to use")
-    receptacle: Optional[str] = Field(None, pattern=_ID, description="place: where to put the object")
-    tool: Optional[str] = Field(None, pattern=_ID, description="slice: the cutting tool")
-    source: Optional[str] = Field(None, pattern=_ID, description="fill: the liquid source (faucet or filled vessel)")
-    home: Optional[str] = Field(None, pattern=_ID, description="home id (default: the server's default home)")
+    object: str = Field(pattern=ID_PATTERN, description="object id")
+    appliance: Optional[str] = Field(None, pattern=ID_PATTERN, description="heat/cool: the appliance to use")
+    receptacle: Optional[str] = Field(None, pattern=ID_PATTERN, description="place: where to put the object")
+    tool: Optional[str] = Field(None, pattern=ID_PATTERN, description="slice: the cutting tool")
+    source: Optional[str] = Field(None, pattern=ID_PATTERN, description="fill: the liquid source (faucet or filled vessel)")
+    home: Optional[str] = Field(None, pattern=ID_PATTERN, description="home id (default: the server's default home)")
     allow_base_motion: bool = Field(True, description="false: only the robot's current base pose; a working "
                                                       "one is then proposed as proposed_base_pose")
 
