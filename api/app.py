@@ -20,6 +20,7 @@ from semantic_twin.world import World
 from .auth import Auth, HostCheck, Principal
 from .errors import install_error_handlers
 from .events import events_router
+from .homes import homes_router
 from .limits import AnonymousLimit, BodyGuard, Limits
 from .objects import objects_router
 from .query_runner import make_runner
@@ -69,6 +70,7 @@ def create_app(world: World, *, token: str | None, auth_reads: bool = False, que
     app.state.auth = auth
     install_error_handlers(app)
     app.include_router(objects_router(world, auth, default_home=default_home))
+    app.include_router(homes_router(world, auth))
 
     app.state.query_runner = runner
     install_sparql(app, world, runner, auth, default_home=default_home, limits=query_limits)

@@ -59,6 +59,13 @@ def _changes_anything(current: TwinObject, changes: dict[str, Any]) -> bool:
 _MISSING = object()
 
 
+def home_out(world: World, home: str) -> dict[str, Any]:
+    """A home as REST returns it: id, label, rooms and object count."""
+    rooms = [{"id": r.id, "class": r.cls, "label": r.label, "bounds": list(r.bounds) if r.bounds else None}
+             for r in world.rooms(home)]
+    return {"id": home, "label": world.home_label(home), "rooms": rooms, "objects": len(world.objects(home))}
+
+
 def home_check(auth: Auth, right: str, default_home: str) -> Callable[[Request], Any]:
     """A dependency: the caller holds `right` on the request's home (the path's, else the default)."""
 
@@ -128,10 +135,7 @@ def objects_router(world: World, auth: Auth, *, default_home: str) -> APIRouter:
 
     def get_home(home: str = HomeP) -> Response:
         """A home: label, rooms and object count."""
-        rooms = [{"id": r.id, "class": r.cls, "label": r.label, "bounds": list(r.bounds) if r.bounds else None}
-                 for r in world.rooms(home)]
-        return json_response({"id": home, "label": world.home_label(home), "rooms": rooms,
-                              "objects": len(world.objects(home))})
+        return json_response(home_out(world, home))
 
     router.add_api_route("/homes/{home}", get_home, methods=["GET"], dependencies=[read], tags=["homes"],
                          response_model=M.HomeOut, responses=reads)
@@ -257,4 +261,4 @@ def objects_router(world: World, auth: Auth, *, default_home: str) -> APIRouter:
     return router
 
 
-__all__ = ["home_check", "json_response", "objects_router"]
+__all__ = ["home_check", "home_out", "json_response", "objects_router"]
