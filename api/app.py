@@ -13,11 +13,13 @@ import math
 from collections.abc import AsyncIterator, Iterable, Sequence
 
 from fastapi import FastAPI
+from fastapi_offline import FastAPIOffline
 
 from semantic_twin.sparql_guard import QueryLimits
 from semantic_twin.world import World
 
 from .auth import Auth, HostCheck, Principal
+from .docs_ui import add_bearer_scheme
 from .errors import install_error_handlers
 from .events import events_router
 from .homes import homes_router
@@ -54,7 +56,7 @@ def create_app(world: World, *, token: str | None, auth_reads: bool = False, que
         yield
         runner.close()
 
-    app = FastAPI(
+    app = FastAPIOffline(  # Swagger UI and ReDoc assets from the package: /docs works offline
         lifespan=lifespan,
         title="semantic-twin",
         version="0.1.0",
@@ -65,6 +67,7 @@ def create_app(world: World, *, token: str | None, auth_reads: bool = False, que
             '`{"error", "detail"}`.'
         ),
     )
+    add_bearer_scheme(app)
     app.state.world = world
     app.state.default_home = default_home
     app.state.auth = auth

@@ -1,0 +1,46 @@
+"""The OpenAPI a person uses: a bearer security scheme (Swagger UI's Authorize button) and the docs pages' assets.
+
+Swagger UI and ReDoc load their scripts from the `fastapi_offline` package, served by this app, so `/docs`
+and `/redoc` work without internet.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from fastapi import FastAPI
+
+BEARER = "bearer"
+_WRITES = {"put", "patch", "delete"}
+
+
+def _is_write(method: str, path: str) -> bool:
+    """Whether an operation needs a token (POST /sparql is a query, a read)."""
+    return method in _WRITES or (method == "post" and not path.endswith("/sparql"))
+
+
+def add_bearer_scheme(app: FastAPI) -> None:
+    """Declare the bearer token in the app's OpenAPI: writes require it, reads accept it (a scoped token)."""
+    build = app.openapi
+
+    def openapi() -> dict[str, Any]:
+        if app.openapi_schema is not None:
+            return app.openapi_schema
+        schema = build()
+        schema.setdefault("components", {}).setdefault("securitySchemes", {})[BEARER] = {
+            "type": "http", "scheme": "bearer",
+            "description": "the server's --token, or a scoped token from --tokens (docs/api.md, Auth)"}
+        for path, ops in schema["paths"].items():
+            for method, op in ops.items():
+                if path == "/health":
+                    op["security"] = []
+                elif _is_write(method, path):
+                    op["security"] = [{BEARER: []}]
+                else:
+                    op["security"] = [{BEARER: []}, {}]  # anonymous reads are allowed unless tokens scope them
+        return schema
+
+    app.openapi = openapi  # type: ignore[method-assign]
+
+
+__all__ = ["add_bearer_scheme"]
