@@ -25,13 +25,16 @@ _ENUM_STATES = ("temperature", "fillLiquid")
 FILTER_DOC: list[dict[str, Any]] = (
     [{"name": k, "in": "query", "required": False, "description": d, "schema": {"type": "string", "maxLength": 128}}
      for k, d in _STR_FILTERS.items()]
-    + [{"name": k, "in": "query", "required": False, "schema": {"type": "boolean"}} for k in _BOOL_STATES]
-    + [{"name": k, "in": "query", "required": False, "schema": {"type": "string", "maxLength": 128}}
-       for k in _ENUM_STATES]
-    + [{"name": "openness", "in": "query", "required": False, "schema": {"type": "number", "minimum": 0, "maximum": 1}},
-       {"name": "limit", "in": "query", "required": False,
+    + [{"name": k, "in": "query", "required": False, "description": f"objects whose state {k} is this (true/false)",
+        "schema": {"type": "boolean"}} for k in _BOOL_STATES]
+    + [{"name": k, "in": "query", "required": False, "description": f"objects whose state {k} is this value",
+        "schema": {"type": "string", "maxLength": 128}} for k in _ENUM_STATES]
+    + [{"name": "openness", "in": "query", "required": False, "description": "objects open this far (0 shut, 1 fully open)",
+        "schema": {"type": "number", "minimum": 0, "maximum": 1}},
+       {"name": "limit", "in": "query", "required": False, "description": "at most this many objects (none: all)",
         "schema": {"type": "integer", "minimum": 0, "maximum": 1000000}},
        {"name": "offset", "in": "query", "required": False,
+        "description": "skip this many matching objects first (`total` counts before paging)",
         "schema": {"type": "integer", "minimum": 0, "maximum": 1000000, "default": 0}},
        AT_DOC]
 )

@@ -58,6 +58,9 @@ class _Derived(_In):
 class ObjectIn(_Derived):
     """A new object: the REST read shape, of which id, class, pose and size are required."""
 
+    model_config = ConfigDict(json_schema_extra={"examples": [{
+        "id": "cup9", "class": "Cup", "pose": {"x": 3.0, "y": -3.3, "z": 0.75, "yaw": 0.0},
+        "size": {"x": 0.08, "y": 0.08, "z": 0.1}, "state": {"isFilled": False}, "label": "blue cup"}]})
     id: str = Field(min_length=1, max_length=128)
     cls: str = Field(alias="class", min_length=1, max_length=128)
     pose: PoseIn
@@ -75,6 +78,8 @@ class ObjectPatch(_Derived):
     `id` and `class` may be present (e.g. a GET answer sent back) but must equal the object's own.
     """
 
+    model_config = ConfigDict(json_schema_extra={"examples": [
+        {"pose": {"x": 1.07, "y": -3.6}, "state": {"isFilled": True}}]})
     id: Optional[str] = Field(None, max_length=128)
     cls: Optional[str] = Field(None, alias="class", max_length=128)
     pose: Optional[PosePatch] = None

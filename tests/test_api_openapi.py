@@ -55,3 +55,14 @@ def test_bearer_scheme_on_writes(http: httpx.Client) -> None:
     assert r.status_code == 201, r.text
     assert http.delete("/homes/via_docs").status_code == 401
     assert http.delete("/homes/via_docs", headers={"Authorization": f"Bearer {TOKEN}"}).status_code == 204
+
+
+def test_bodies_have_examples_and_filters_are_described(http: httpx.Client) -> None:
+    spec = http.get("/openapi.json").json()
+    schemas = spec["components"]["schemas"]
+    for name in ("ObjectIn", "ObjectPatch", "HomeIn", "ThorIn"):
+        assert schemas[name].get("examples"), name
+    params = {p["name"]: p for p in spec["paths"]["/objects"]["get"]["parameters"]}
+    undescribed = [n for n, p in params.items() if not p.get("description")]
+    assert not undescribed, undescribed
+    assert {"isOpen", "temperature", "openness", "limit", "offset"} <= set(params)
