@@ -12,7 +12,7 @@ from typing import Any
 
 from ..objects import Pose, TwinObject
 from ..ontology import Ontology
-from ..relations import is_inside, rests_on
+from ..relations import holds
 from ..thermal import thermal_check
 from .actions import FeasibilityError, Step
 from .geometry import box_of
@@ -48,7 +48,7 @@ def contained(objects: Mapping[str, TwinObject], host: TwinObject) -> list[TwinO
         if oid == host.id:
             continue
         b = box_of(o.pose, o.size)
-        if (is_inside(b, hb) and b.volume < hb.volume) or rests_on(b, hb):
+        if holds(hb, b):
             out.append(o)
     return out
 
