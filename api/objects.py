@@ -7,6 +7,7 @@ in its thread pool and a slow call never blocks the event loop.
 
 from __future__ import annotations
 
+import dataclasses
 import inspect
 import json
 from collections.abc import Callable
@@ -16,7 +17,7 @@ from fastapi import APIRouter, Depends, Path, Query, Request
 from fastapi.responses import Response
 
 from semantic_twin.errors import TwinError
-from semantic_twin.objects import Pose, Size, TwinObject
+from semantic_twin.objects import ID_PATTERN, Pose, Size, TwinObject
 from semantic_twin.times import parse_time
 from semantic_twin.world import World
 
@@ -25,9 +26,6 @@ from .auth import Auth
 from .errors import ApiError, error_responses
 from .filters import AT_DOC, FILTER_DOC, parse_filters
 from .limits import json_body
-
-ID_PATTERN = r"^[A-Za-z][A-Za-z0-9_\-]{0,127}$"
-
 
 def json_response(data: Any, status: int = 200) -> Response:
     """JSON without FastAPI's generic encoder (the world's dicts are already JSON-ready)."""
@@ -47,7 +45,7 @@ def _changes_anything(current: TwinObject, changes: dict[str, Any]) -> bool:
             continue
         if name in fields:
             try:
-                value = fields[name](**value)
+                value = fields[name](**{**dataclasses.asdict(getattr(current, name)), **value})
             except TwinError:
                 return True  # invalid: let the world refuse it with its own message
         if name == "state":
@@ -59,6 +57,13 @@ def _changes_anything(current: TwinObject, changes: dict[str, Any]) -> bool:
 
 
 _MISSING = object()
+
+
+def home_out(world: World, home: str) -> dict[str, Any]:
+    """A home as REST returns it: id, label, rooms and object count."""
+    rooms = [{"id": r.id, "class": r.cls, "label": r.label, "bounds": list(r.bounds) if r.bounds else None}
+             for r in world.rooms(home)]
+    return {"id": home, "label": world.home_label(home), "rooms": rooms, "objects": len(world.objects(home))}
 
 
 def home_check(auth: Auth, right: str, default_home: str) -> Callable[[Request], Any]:
@@ -130,10 +135,7 @@ def objects_router(world: World, auth: Auth, *, default_home: str) -> APIRouter:
 
     def get_home(home: str = HomeP) -> Response:
         """A home: label, rooms and object count."""
-        rooms = [{"id": r.id, "class": r.cls, "label": r.label, "bounds": list(r.bounds) if r.bounds else None}
-                 for r in world.rooms(home)]
-        return json_response({"id": home, "label": world.home_label(home), "rooms": rooms,
-                              "objects": len(world.objects(home))})
+        return json_response(home_out(world, home))
 
     router.add_api_route("/homes/{home}", get_home, methods=["GET"], dependencies=[read], tags=["homes"],
                          response_model=M.HomeOut, responses=reads)
@@ -183,7 +185,7 @@ def objects_router(world: World, auth: Auth, *, default_home: str) -> APIRouter:
         if body.cls is not None and body.cls != current.cls:
             raise ApiError(422, "UnknownClassError", f"an object's class cannot change ({current.cls} → {body.cls}); "
                                                      "delete it and add a new one")
-        changes = dict(pose=body.pose.model_dump() if body.pose else None,
+        changes = dict(pose=body.pose.model_dump(exclude_none=True) if body.pose else None,
                        size=body.size.model_dump() if body.size else None, state=body.state,
                        mass_kg=body.mass, material=body.material, label=body.label, room=body.room)
         if not _changes_anything(current, changes):
@@ -259,4 +261,4 @@ def objects_router(world: World, auth: Auth, *, default_home: str) -> APIRouter:
     return router
 
 
-__all__ = ["ID_PATTERN", "home_check", "json_response", "objects_router"]
+__all__ = ["home_check", "home_out", "json_response", "objects_router"]
