@@ -14,6 +14,10 @@ from api_fixtures import *  # noqa: F401,F403
 from api_fixtures import AUTH, TOKEN, Api, UvicornThread, make_world
 
 EXAMPLES = 30
+# Generated whole scenes and whole-home deletes cost seconds a case (a load derives every object); their
+# refusals are each tested in tests/test_api_homes.py with the store compared quad for quad.
+WHOLE_HOME_WRITES = {("POST", "/homes"), ("PUT", "/homes/{home}/scene"), ("PUT", "/homes/{home}/thor"),
+                     ("DELETE", "/homes/{home}")}
 
 
 @pytest.fixture(scope="module", params=["embedded", "remote"])
@@ -32,6 +36,8 @@ def test_no_server_errors(fuzz_api: Api) -> None:
     operations = 0
     for result in schema.get_all_operations():
         operation = result.ok()
+        if (operation.method.upper(), operation.path) in WHOLE_HOME_WRITES:
+            continue  # creating, loading and deleting whole homes: tests/test_api_homes.py attacks each one
         operations += 1
         strategy = (operation.as_strategy(generation_mode=schemathesis.GenerationMode.POSITIVE)
                     | operation.as_strategy(generation_mode=schemathesis.GenerationMode.NEGATIVE))
