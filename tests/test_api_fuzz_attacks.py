@@ -21,8 +21,11 @@ FUZZ = settings(max_examples=25, deadline=None, suppress_health_check=list(Healt
 
 
 @pytest.fixture(scope="module")
-def served(api_ontology: Ontology) -> Iterator[tuple[str, World]]:  # noqa: F811
-    world = World(EmbeddedStore(None), api_ontology)
+def served(api_ontology: Ontology, tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[str, World]]:  # noqa: F811
+    # On disk, as `serve` runs: queries go to killable worker processes. In memory they would run on
+    # threads, where a generated runaway join is abandoned at its deadline but keeps running and
+    # allocating (one such case took the test process to 24 GB and the OOM killer).
+    world = World(EmbeddedStore(tmp_path_factory.mktemp("fuzz") / "store"), api_ontology)
     world.load_bundled_scene("paper_lab")
     app = create_app(world, token=TOKEN, query_timeout_s=2.0)
     with UvicornThread(app) as server:
