@@ -32,7 +32,9 @@ from typing import Any
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+sys.path.append(str(ROOT / "bench"))  # after ROOT: this script shares its name with the robot_link package
 
+from processes import wait_up  # noqa: E402
 from robot_link.bag import replay  # noqa: E402
 from robot_link.launch import node_command, ros_env, ros_missing  # noqa: E402
 from robot_link.record import record  # noqa: E402
@@ -67,29 +69,13 @@ def end(proc: subprocess.Popen) -> None:
         proc.wait()
 
 
-def wait_http(port: int, path: str, proc: subprocess.Popen, timeout_s: float = 120.0) -> None:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if proc.poll() is not None:
-            raise RuntimeError(f"process on port {port} exited with {proc.returncode}")
-        try:
-            c = http.client.HTTPConnection("127.0.0.1", port, timeout=2)
-            c.request("GET", path)
-            if c.getresponse().status < 500:
-                return
-        except OSError:
-            pass
-        time.sleep(0.1)
-    raise RuntimeError(f"nothing answered on port {port}")
-
-
 def start_twin(tmp: Path) -> tuple[subprocess.Popen, int]:
     port = free_port()
     env = {**os.environ, "PYTHONPATH": str(ROOT)}  # this checkout's code, whatever the venv has installed
     proc = subprocess.Popen([sys.executable, "-m", "semantic_twin.app.cli", "serve", "--data", str(tmp / "data"),
                              "--port", str(port), "--token", TOKEN],
                             env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    wait_http(port, f"/homes/{HOME}/robots/tiago/state", proc)
+    wait_up(port, f"/homes/{HOME}/robots/tiago/state", proc)
     return proc, port
 
 
