@@ -153,7 +153,9 @@ def derive_changes(onto: Ontology, st: HomeState,
     saved_boxes: IndexUndo = {oid: (st.index.box(oid) if oid in st.objects else None) for oid in targets}
     objects_before = st.objects
     view = Overlay(objects_before)
-    agents = {"heat": set(st.ids_of_type("Heatable")), "cool": set(st.ids_of_type("Coolable"))}
+    # The type index's own sets, copied only if a target changes membership: copying them on every
+    # write made a one-object move O(home) (measured: 100k-object moves 1.5-2x the 10k cost).
+    agents = {"heat": st.ids_of_type("Heatable"), "cool": st.ids_of_type("Coolable")}
     touched: set[str] = set()
     thermal_agents_changed = False
     try:
@@ -171,10 +173,9 @@ def derive_changes(onto: Ontology, st: HomeState,
                 touched |= st.index.around(box)
                 view[oid] = obj
             for mode, attr in (("heat", "Heatable"), ("cool", "Coolable")):
-                if obj is not None and onto.is_a(obj.cls, attr):
-                    agents[mode].add(oid)
-                else:
-                    agents[mode].discard(oid)
+                member = obj is not None and onto.is_a(obj.cls, attr)
+                if member != (oid in agents[mode]):
+                    agents[mode] = agents[mode] | {oid} if member else agents[mode] - {oid}
             for o in (old, obj):
                 if o is not None and (onto.is_a(o.cls, "Heatable") or onto.is_a(o.cls, "Coolable")):
                     if old is None or obj is None or old.size != obj.size or old.cls != obj.cls:
