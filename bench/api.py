@@ -231,6 +231,10 @@ def main(argv: list[str] | None = None) -> int:
             goal = 0.8 if home == "paper_lab" else 1.0  # issue 10's targets
             print(f"\n/sparql vs oxigraph serve throughput on {home}: {ratios[home]:.2f}x (target >= {goal:g}) — "
                   f"{'met' if ratios[home] >= goal else 'MISSED'}")
+            rest = by.get((home, "rest-heatable"))
+            if rest:  # an in-memory filter behind the same HTTP stack: what any route of ours can reach
+                print(f"rest-heatable (no SPARQL) vs oxigraph serve on {home}: "
+                      f"{rest['throughput_rps'] / theirs['throughput_rps']:.2f}x")
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps({"bench": "api", "clients": args.clients, "duration_s": args.duration,
