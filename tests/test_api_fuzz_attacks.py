@@ -107,8 +107,6 @@ def test_fuzzed_rest_writes(served: tuple[str, World], body: object, ctype: str,
         assert r.status_code < 500
 
 
-@pytest.mark.skip(reason="with pytest's cache plugin on (the README command), schemathesis's state machine here grew "
-                         "the test process without bound (24 GB, OOM-killed CI); open in issue 9")
 def test_stateful_fuzz(served: tuple[str, World]) -> None:
     """schemathesis's state machine over the linked object operations (create → get / patch / delete)."""
     url, world = served
