@@ -14,7 +14,7 @@ from fastapi import APIRouter, FastAPI, Query, Request
 from fastapi.responses import Response
 from starlette.routing import Route
 
-from semantic_twin import codec, sparql_guard
+from semantic_twin import codec, sparql_guard, sparql_text
 from semantic_twin.errors import InvalidQueryError, TwinError
 from semantic_twin.sparql_guard import QueryLimits
 from semantic_twin.world import World, with_prefixes
@@ -57,7 +57,7 @@ def confine(who: Principal, text: str, ds: QueryDataset) -> QueryDataset:
     homes = who.homes
     if ds.home is not None and ds.home not in homes:
         raise ApiError(403, "Forbidden", f"token {who.name!r} may not read home {ds.home!r}")
-    for iri in (ds.default_graph or []) + (ds.named_graphs or []) + sparql_guard.iris(text):
+    for iri in (ds.default_graph or []) + (ds.named_graphs or []) + sparql_text.iris(text):
         owner = _home_of(iri)
         if owner is not None and owner not in homes:
             raise ApiError(403, "Forbidden", f"token {who.name!r} may not read <{iri}>: it belongs to "

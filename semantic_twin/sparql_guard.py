@@ -2,17 +2,16 @@
 
 pyoxigraph's parser and evaluator recurse once per nesting level and per chained operator, and
 overflow the native stack (the whole process dies) at a few thousand of either; its SERVICE and
-LOAD fetch any URL with no timeout. This module scans the text lexically (strings, IRIs and
+LOAD fetch any URL with no timeout. This module scans the text with `sparql_text`'s lexer (strings, IRIs and
 comments are skipped, so nothing inside them counts) and refuses what the engine must never see.
 """
 
 from __future__ import annotations
 
-import re
-from collections.abc import Iterator
 from dataclasses import dataclass, field
 
 from .errors import InvalidQueryError
+from .sparql_text import Token, tokens
 
 MAX_DEPTH = 64  # brackets ( { [ open at once; the engine crashed at 3,000 ({ }) and 10,000 (( ))
 MAX_OPERATORS = 256  # chained operators in one text; the engine crashed at 3,000 OPTIONAL/MINUS/path steps
@@ -35,43 +34,10 @@ class QueryLimits:
         return any(url == a or (a.endswith("/") and url.startswith(a)) for a in self.service_allow)
 
 
-# One alternation, tried at each position; the first group that matches names the token.
-_TOKEN = re.compile(r"""
-    (?P<comment>\#[^\n\r]*)
-  | (?P<string>'''(?:[^'\\]|\\.|'(?!''))*'''|\"\"\"(?:[^"\\]|\\.|"(?!""))*\"\"\"
-               |'(?:[^'\\\n\r]|\\.)*'|"(?:[^"\\\n\r]|\\.)*")
-  | (?P<iri><[^<>"{}|^`\\\s]*>)
-  | (?P<var>[?$][A-Za-z0-9_\u00B7-\uFFFF]+)
-  | (?P<word>[A-Za-z_\u00C0-\uFFFF][A-Za-z0-9_\-.\u00B7-\uFFFF]*(?::[A-Za-z0-9_\-.:%\u00B7-\uFFFF]*)?
-             |:[A-Za-z0-9_\-.:%\u00B7-\uFFFF]*)
-  | (?P<number>[0-9]+(?:\.[0-9]*)?(?:[eE][+-]?[0-9]+)?)
-  | (?P<op>\|\||&&|!=|<=|>=|\^\^|[(){}\[\]!/|^+*\-<>=])
-  | (?P<space>\s+)
-  | (?P<other>.)
-""", re.VERBOSE | re.DOTALL)
 _OPEN, _CLOSE = "({[", ")}]"
 # Each of these makes the engine's parse tree one level deeper when chained.
 _CHAIN_WORDS = {"UNION", "OPTIONAL", "MINUS"}
 _CHAIN_OPS = {"||", "&&", "!", "/", "|", "^", "+", "-", "*"}
-
-
-@dataclass(frozen=True)
-class Token:
-    kind: str
-    text: str
-
-
-def tokens(sparql: str) -> Iterator[Token]:
-    """The SPARQL text's tokens, whitespace and comments left out (a lexer, not a parser)."""
-    for m in _TOKEN.finditer(sparql):
-        kind = m.lastgroup or "other"
-        if kind not in ("space", "comment"):
-            yield Token(kind, m.group())
-
-
-def iris(sparql: str) -> list[str]:
-    """Every full IRI (`<…>`) written in the text, outside strings and comments."""
-    return [t.text[1:-1] for t in tokens(sparql) if t.kind == "iri"]
 
 
 def check(sparql: str, limits: QueryLimits) -> None:
@@ -87,7 +53,7 @@ def check(sparql: str, limits: QueryLimits) -> None:
                 continue
             _check_remote(remote, t, limits)
             remote = None
-        if t.kind == "op":
+        if t.kind == "punct":
             if t.text in _OPEN:
                 depth += 1
                 if depth > limits.max_depth:
@@ -96,8 +62,8 @@ def check(sparql: str, limits: QueryLimits) -> None:
                         "--sparql-max-depth); flatten it")
             elif t.text in _CLOSE:
                 depth = max(0, depth - 1)
-            elif t.text in _CHAIN_OPS:
-                operators += 1
+        elif t.kind == "op" and t.text in _CHAIN_OPS:
+            operators += 1
         elif t.kind == "word":
             word = t.text.upper()
             if word in _CHAIN_WORDS:
@@ -125,4 +91,4 @@ def _check_remote(what: str, target: Token | None, limits: QueryLimits) -> None:
                                 f"--sparql-service-allow; {hint}")
 
 
-__all__ = ["MAX_DEPTH", "MAX_OPERATORS", "QueryLimits", "RefusedQueryError", "Token", "check", "iris", "tokens"]
+__all__ = ["MAX_DEPTH", "MAX_OPERATORS", "QueryLimits", "RefusedQueryError", "check"]

@@ -1,30 +1,48 @@
-"""SPARQL text read without a parser: its tokens outside strings, IRIs and comments, and its dataset clause."""
+"""SPARQL text read without a parser: its tokens (the one SPARQL lexer of the twin), IRIs and dataset clause."""
 
 from __future__ import annotations
 
 import re
+from collections.abc import Iterator
+from typing import NamedTuple
 
+# One alternation, tried at each position; the first group that matches names the token.
 _TOKEN = re.compile(r"""
-    (?P<ws>\s+)
-  | (?P<comment>\#[^\n]*)
-  | (?P<str>\"\"\"(?:[^"\\]|\\.|"(?!""))*\"\"\"|'''(?:[^'\\]|\\.|'(?!''))*'''|"(?:[^"\\\n]|\\.)*"|'(?:[^'\\\n]|\\.)*')
-  | (?P<iri><[^<>"{}|^`\\\x00-\x20]*>)
-  | (?P<punct>[{};])
-  | (?P<word>[^\s{};<>"'\#]+)
+    (?P<comment>\#[^\n\r]*)
+  | (?P<string>'''(?:[^'\\]|\\.|'(?!''))*'''|\"\"\"(?:[^"\\]|\\.|"(?!""))*\"\"\"
+               |'(?:[^'\\\n\r]|\\.)*'|"(?:[^"\\\n\r]|\\.)*")
+  | (?P<iri><[^<>"{}|^`\\\s]*>)
+  | (?P<var>[?$][A-Za-z0-9_\u00B7-\uFFFF]+)
+  | (?P<word>[A-Za-z_\u00C0-\uFFFF][A-Za-z0-9_\-.\u00B7-\uFFFF]*(?::[A-Za-z0-9_\-.:%\u00B7-\uFFFF]*)?
+             |:[A-Za-z0-9_\-.:%\u00B7-\uFFFF]*)
+  | (?P<number>[0-9]+(?:\.[0-9]*)?(?:[eE][+-]?[0-9]+)?)
+  | (?P<punct>[(){}\[\];,.])
+  | (?P<op>\|\||&&|!=|<=|>=|\^\^|[!/|^+*\-<>=])
+  | (?P<space>\s+)
   | (?P<other>.)
 """, re.VERBOSE | re.DOTALL)
 
-Token = tuple[str, str, int, int]  # kind ("str", "iri", "punct", "word", "other"), text, start, end
+
+class Token(NamedTuple):
+    """One token: kind ("string", "iri", "var", "word", "number", "punct", "op", "other"), text, and its span."""
+
+    kind: str
+    text: str
+    start: int
+    end: int
 
 
-def tokens(text: str) -> list[Token]:
-    """The tokens of SPARQL text, whitespace and comments left out."""
-    out = []
-    for m in _TOKEN.finditer(text):
+def tokens(sparql: str) -> Iterator[Token]:
+    """The SPARQL text's tokens, whitespace and comments left out (a lexer, not a parser; lazy)."""
+    for m in _TOKEN.finditer(sparql):
         kind = m.lastgroup or "other"
-        if kind not in ("ws", "comment"):
-            out.append((kind, m.group(), m.start(), m.end()))
-    return out
+        if kind not in ("space", "comment"):
+            yield Token(kind, m.group(), m.start(), m.end())
+
+
+def iris(sparql: str) -> list[str]:
+    """Every full IRI (`<…>`) written in the text, outside strings and comments."""
+    return [t.text[1:-1] for t in tokens(sparql) if t.kind == "iri"]
 
 
 def has_dataset_clause(query: str) -> bool:
@@ -50,7 +68,7 @@ def query_form(query: str) -> str | None:
 
 def without_dataset_clause(query: str) -> str:
     """The query with its FROM / FROM NAMED clauses removed (for a server that will not let the protocol override them)."""
-    toks = tokens(query)
+    toks = list(tokens(query))
     cut: list[tuple[int, int]] = []
     depth, i = 0, 0
     while i < len(toks):
@@ -66,3 +84,6 @@ def without_dataset_clause(query: str) -> str:
     for start, end in reversed(cut):
         query = query[:start] + query[end:]
     return query
+
+
+__all__ = ["Token", "has_dataset_clause", "iris", "query_form", "tokens", "without_dataset_clause"]

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from semantic_twin.sparql_guard import QueryLimits, RefusedQueryError, check, iris
+from semantic_twin.sparql_guard import QueryLimits, RefusedQueryError, check
+from semantic_twin.sparql_text import iris
 
 LIMITS = QueryLimits(max_depth=8, max_operators=5, service_allow=("http://127.0.0.1:7878/query", "http://kb.local/"))
 

@@ -36,7 +36,7 @@ class UpdateShape:
 
 def update_shape(text: str) -> UpdateShape | None:
     """The operations of `text` if every one has a recognised shape (None: take the general path)."""
-    toks = tokens(text)
+    toks = list(tokens(text))
     # Match braces once: the end token index of each "{".
     close: dict[int, int] = {}
     stack: list[int] = []
