@@ -28,6 +28,7 @@ from .objects import objects_router
 from .query_runner import make_runner
 from .robots import robots_router
 from .robots_commands import robot_commands_router
+from .service_relay import ServiceRelay
 from .sparql import install_sparql
 from .tasks import tasks_router
 
@@ -50,11 +51,14 @@ def create_app(world: World, *, token: str | None, auth_reads: bool = False, que
         raise ValueError("query_timeout_s must be a positive number of seconds")
     runner = make_runner(world, timeout_s=query_timeout_s, max_abandoned=max_abandoned_queries,
                          workers=query_workers, isolation=isolation)
+    relay = ServiceRelay(query_limits) if query_limits.service_allow else None
 
     @contextlib.asynccontextmanager
     async def lifespan(_: FastAPI) -> AsyncIterator[None]:
         yield
         runner.close()
+        if relay is not None:
+            relay.close()
 
     app = FastAPIOffline(  # Swagger UI and ReDoc assets from the package: /docs works offline
         lifespan=lifespan,
@@ -76,7 +80,8 @@ def create_app(world: World, *, token: str | None, auth_reads: bool = False, que
     app.include_router(homes_router(world, auth))
 
     app.state.query_runner = runner
-    install_sparql(app, world, runner, auth, default_home=default_home, limits=query_limits)
+    app.state.service_relay = relay
+    install_sparql(app, world, runner, auth, default_home=default_home, limits=query_limits, relay=relay)
 
     app.include_router(tasks_router(world, auth, default_home=default_home))
     app.include_router(robots_router(world, auth, default_home=default_home))

@@ -38,6 +38,7 @@ from semantic_twin.errors import InvalidQueryError, QueryTimeoutError, StoreErro
 from semantic_twin.store import EmbeddedStore
 from semantic_twin.world import World
 
+from .service_relay import SERVICE_TIMEOUT, is_relay_timeout
 from .sparql_protocol import GRAPH_TYPES, RESULT_TYPES, NotAcceptable, negotiate
 
 MAX_RESULT_BYTES = 256 << 20
@@ -141,8 +142,11 @@ class ThreadRunner:
                 result = self.world.store.query(job.sparql, default_graph=job.default_graph,
                                                 named_graphs=job.named_graphs,
                                                 union_default_graph=job.default_graph is None)
-            except RuntimeError as exc:
-                raise InvalidQueryError(f"query evaluation failed: {exc}") from None
+            except (OSError, RuntimeError) as exc:
+                if is_relay_timeout(exc):
+                    raise QueryTimeoutError(SERVICE_TIMEOUT) from None
+                # Not echoed: the message of a failed SERVICE call can carry what the endpoint sent.
+                raise InvalidQueryError(f"query evaluation failed ({type(exc).__name__})") from None
         try:
             media, fmt = negotiate(job.accept, RESULT_TYPES if isinstance(result, (ox.QuerySolutions, ox.QueryBoolean))
                                    else GRAPH_TYPES)
@@ -169,6 +173,8 @@ class ThreadRunner:
         except _Deadline as exc:
             reason = str(exc)
         except (OSError, RuntimeError) as exc:
+            if is_relay_timeout(exc):
+                return QueryTimeoutError(SERVICE_TIMEOUT)
             reason = "deadline" if "deadline" in str(exc) else "size" if "size" in str(exc) else type(exc).__name__
         if reason == "size":
             return QueryTimeoutError(f"the result is larger than {self.max_result_bytes} bytes; "
@@ -231,6 +237,7 @@ class _Worker:
 _ERRORS: dict[str, Callable[[str], Exception]] = {
     "syntax": InvalidQueryError, "evaluation": InvalidQueryError, "not_acceptable": NotAcceptable,
     "too_large": lambda m: QueryTimeoutError(m + "; narrow the query or add a LIMIT"), "store": StoreError,
+    "service_timeout": QueryTimeoutError,
 }
 
 

@@ -16,6 +16,7 @@ import pyoxigraph as ox
 
 from semantic_twin.store import default_graph_is_union
 
+from .service_relay import SERVICE_TIMEOUT, is_relay_timeout
 from .sparql_protocol import GRAPH_TYPES, RESULT_TYPES, NotAcceptable, negotiate
 
 
@@ -70,6 +71,8 @@ def answer(store: ox.Store, job: dict[str, Any]) -> tuple[str, Any, Any]:
     except (OSError, RuntimeError) as exc:
         if sink.size > sink.limit:
             return "error", "too_large", f"the result is larger than {job['max_result_bytes']} bytes"
+        if is_relay_timeout(exc):
+            return "error", "service_timeout", SERVICE_TIMEOUT
         # Not echoed: the message of a failed SERVICE call can carry what the endpoint sent.
         return "error", "evaluation", f"query evaluation failed ({type(exc).__name__})"
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import ipaddress
+import math
 import os
 import signal
 import sys
@@ -107,7 +108,11 @@ def run(args: argparse.Namespace, extensions: Sequence[Extension] = ()) -> int:
     query_limits = QueryLimits(max_depth=int(getattr(args, "sparql_max_depth", None) or qdefaults.max_depth),
                                max_operators=int(getattr(args, "sparql_max_operators", None)
                                                  or qdefaults.max_operators),
-                               service_allow=tuple(getattr(args, "sparql_service_allow", None) or ()))
+                               service_allow=tuple(getattr(args, "sparql_service_allow", None) or ()),
+                               service_connect_timeout_s=float(getattr(args, "sparql_service_connect_timeout", None)
+                                                               or qdefaults.service_connect_timeout_s),
+                               service_read_timeout_s=float(getattr(args, "sparql_service_read_timeout", None)
+                                                            or qdefaults.service_read_timeout_s))
     extra_hosts = list(getattr(args, "allow_host", None) or [])
     allowed_hosts = ([*loopback_hosts(), *extra_hosts] if loopback else None)
     world = open_world(args)
@@ -141,6 +146,16 @@ def _positive(text: str) -> int:
     return n
 
 
+def _seconds(text: str) -> float:
+    try:
+        s = float(text)
+    except ValueError:
+        s = 0.0
+    if not (s > 0 and math.isfinite(s)):
+        raise argparse.ArgumentTypeError(f"expected a positive number of seconds, not {text!r}")
+    return s
+
+
 def add_arguments(serve: argparse.ArgumentParser) -> None:
     """The hardening options of `semantic-twin serve` (docs/api.md, "Limits and security")."""
     serve.add_argument("--tokens", default=None, metavar="FILE",
@@ -149,6 +164,10 @@ def add_arguments(serve: argparse.ArgumentParser) -> None:
                        help="also accept this Host header (a loopback server accepts only 127.0.0.1, localhost, ::1)")
     serve.add_argument("--sparql-service-allow", action="append", default=[], metavar="URL",
                        help="allow SERVICE and LOAD to reach this endpoint (exact URL, or a prefix ending in '/')")
+    serve.add_argument("--sparql-service-connect-timeout", type=_seconds, default=None, metavar="S",
+                       help=f"connect timeout of an allowed endpoint (default {QueryLimits().service_connect_timeout_s:g} s)")
+    serve.add_argument("--sparql-service-read-timeout", type=_seconds, default=None, metavar="S",
+                       help=f"read timeout of an allowed endpoint (default {QueryLimits().service_read_timeout_s:g} s)")
     serve.add_argument("--sparql-max-depth", type=_positive, default=None,
                        help=f"bracket nesting limit of SPARQL text (default {QueryLimits().max_depth})")
     serve.add_argument("--sparql-max-operators", type=_positive, default=None,

@@ -15,7 +15,7 @@ from fastapi.responses import Response
 from starlette.routing import Route
 
 from semantic_twin import codec, sparql_guard, sparql_text
-from semantic_twin.errors import InvalidQueryError, TwinError
+from semantic_twin.errors import InvalidQueryError, QueryTimeoutError, TwinError
 from semantic_twin.sparql_guard import QueryLimits
 from semantic_twin.world import World, with_prefixes
 
@@ -23,6 +23,7 @@ from .auth import Auth, Principal
 from .errors import ApiError, error_response, error_responses, exception_response
 from .objects import json_response
 from .query_runner import QueryJob, QueryRunner
+from .service_relay import SERVICE_TIMEOUT, ServiceRelay, is_relay_timeout
 from .sparql_protocol import (FORM, GRAPH_TYPES, RESULT_TYPES, NotAcceptable, Operation, ProtocolError,
                               QueryDataset, parse_operation, query_dataset, update_target)
 
@@ -92,9 +93,12 @@ def _job(world: World, text: str, ds: QueryDataset, accept: str | None, base: st
 
 
 def install_sparql(app: FastAPI, world: World, runner: QueryRunner, auth: Auth, *, default_home: str,
-                   limits: QueryLimits) -> None:
-    """Add `/sparql` and `/sparql/update` to the app."""
+                   limits: QueryLimits, relay: ServiceRelay | None) -> None:
+    """Add `/sparql` and `/sparql/update` to the app; allowed SERVICE and LOAD calls go through `relay`."""
     router = APIRouter(tags=["sparql"])
+
+    def routed(text: str) -> str:
+        return relay.route(text) if relay is not None else text
 
     async def run_query(request: Request) -> Response:
         try:
@@ -104,7 +108,7 @@ def install_sparql(app: FastAPI, world: World, runner: QueryRunner, auth: Auth, 
             protocol_ds = query_dataset(op)
             ds = confine(who, op.text, protocol_ds)
             base = base_iri(request, protocol_ds.home)
-            body, media = await runner.run(_job(world, op.text, ds, request.headers.get("accept"), base))
+            body, media = await runner.run(_job(world, routed(op.text), ds, request.headers.get("accept"), base))
         except ProtocolError as exc:
             return error_response(exc.status, exc.error, exc.detail)
         except NotAcceptable as exc:
@@ -172,7 +176,8 @@ def install_sparql(app: FastAPI, world: World, runner: QueryRunner, auth: Auth, 
             auth.require(request, "write", target)
             await _guard(op.text, limits)
             async with update_lock:
-                text = f"BASE <{base_iri(request, op.values('home')[0] if op.values('home') else None)}>\n" + op.text
+                text = (f"BASE <{base_iri(request, op.values('home')[0] if op.values('home') else None)}>\n"
+                        + routed(op.text))
                 changed = await asyncio.get_running_loop().run_in_executor(None, _update, world, text, target)
         except ProtocolError as exc:
             return error_response(exc.status, exc.error, exc.detail)
@@ -190,7 +195,13 @@ def install_sparql(app: FastAPI, world: World, runner: QueryRunner, auth: Auth, 
 def _update(world: World, text: str, home: str) -> list[str]:
     try:
         return world.sparql_update(text, home=home)
-    except RuntimeError as exc:
+    except InvalidQueryError as exc:
+        if exc.__cause__ is not None and is_relay_timeout(exc.__cause__):  # a LOAD through the relay
+            raise QueryTimeoutError(SERVICE_TIMEOUT) from None
+        raise
+    except (OSError, RuntimeError) as exc:
+        if is_relay_timeout(exc):
+            raise QueryTimeoutError(SERVICE_TIMEOUT) from None
         # pyoxigraph's evaluation errors (DROP GRAPH of a missing graph, a failing operation in a sequence)
         raise InvalidQueryError(f"SPARQL update failed: {exc}") from None
 

@@ -2,8 +2,9 @@
 
 pyoxigraph's parser and evaluator recurse once per nesting level and per chained operator, and
 overflow the native stack (the whole process dies) at a few thousand of either; its SERVICE and
-LOAD fetch any URL with no timeout. This module scans the text with `sparql_text`'s lexer (strings, IRIs and
-comments are skipped, so nothing inside them counts) and refuses what the engine must never see.
+LOAD fetch any URL with no timeout (the API relays the allowed ones under one). This module scans
+the text with `sparql_text`'s lexer (strings, IRIs and comments are skipped, so nothing inside
+them counts) and refuses what the engine must never see.
 """
 
 from __future__ import annotations
@@ -15,6 +16,8 @@ from .sparql_text import Token, tokens
 
 MAX_DEPTH = 64  # brackets ( { [ open at once; the engine crashed at 3,000 ({ }) and 10,000 (( ))
 MAX_OPERATORS = 256  # chained operators in one text; the engine crashed at 3,000 OPTIONAL/MINUS/path steps
+SERVICE_CONNECT_TIMEOUT_S = 2.0
+SERVICE_READ_TIMEOUT_S = 5.0  # between two reads of an allowed endpoint's answer, not its whole transfer
 
 
 class RefusedQueryError(InvalidQueryError):
@@ -23,11 +26,13 @@ class RefusedQueryError(InvalidQueryError):
 
 @dataclass(frozen=True)
 class QueryLimits:
-    """What untrusted SPARQL may contain: bracket depth, operator count, and the allowed remote endpoints."""
+    """What untrusted SPARQL may contain: bracket depth, operator count, the allowed remote endpoints and their timeouts."""
 
     max_depth: int = MAX_DEPTH
     max_operators: int = MAX_OPERATORS
     service_allow: tuple[str, ...] = field(default=())
+    service_connect_timeout_s: float = SERVICE_CONNECT_TIMEOUT_S
+    service_read_timeout_s: float = SERVICE_READ_TIMEOUT_S
 
     def allows(self, url: str) -> bool:
         """Whether `url` is one of the allowed endpoints (exactly, or below one that ends with '/')."""
@@ -91,4 +96,4 @@ def _check_remote(what: str, target: Token | None, limits: QueryLimits) -> None:
                                 f"--sparql-service-allow; {hint}")
 
 
-__all__ = ["MAX_DEPTH", "MAX_OPERATORS", "QueryLimits", "RefusedQueryError", "check"]
+__all__ = ["MAX_DEPTH", "MAX_OPERATORS", "SERVICE_CONNECT_TIMEOUT_S", "SERVICE_READ_TIMEOUT_S", "QueryLimits", "RefusedQueryError", "check"]

@@ -304,30 +304,39 @@ def test_runaway_queries_do_not_hold_the_endpoint(server: Server, world: World) 
         assert c.get("/objects/cup").status_code == 200
 
 
-def test_an_allowed_service_that_hangs_costs_one_deadline(world: World,
-                                                          hanging_endpoint: tuple[str, list[socket.socket]]) -> None:
-    """--sparql-service-allow: the endpoint is reached, its silence ends at the query's deadline (503, the
-    worker is replaced), and the next query is answered."""
+@pytest.mark.parametrize("isolation", ["process", "thread"])
+def test_an_allowed_service_that_hangs_ends_at_its_read_timeout(
+        world: World, hanging_endpoint: tuple[str, list[socket.socket]], isolation: str) -> None:
+    """--sparql-service-allow: the endpoint is reached through the relay, its silence ends at the read timeout
+    (503 naming it, long before the 30 s query deadline: no worker is killed), and the next query is answered.
+    A LOAD from it ends the same way and changes nothing."""
     from semantic_twin.sparql_guard import QueryLimits
 
     url, got = hanging_endpoint
-    app = create_app(world, token=TOKEN, query_timeout_s=1.0, query_workers=1,
-                     query_limits=QueryLimits(service_allow=(url,)))
+    app = create_app(world, token=TOKEN, query_timeout_s=30.0, query_workers=1, isolation=isolation,
+                     query_limits=QueryLimits(service_allow=(url,), service_connect_timeout_s=0.5,
+                                              service_read_timeout_s=0.5))
+    runner = app.state.query_runner
+    before = snapshot(world)
     try:
         with Server(app) as s, httpx.Client(base_url=s.url, timeout=60) as c:
             assert c.get("/sparql", params={"query": "ASK {}"}).status_code == 200  # the worker is up
+            killed = getattr(runner, "killed", 0)
             r = c.get("/sparql", params={"query": f"SELECT * WHERE {{ SERVICE <{url}> {{ ?s ?p ?o }} }}"})
-            assert r.status_code == 503 and "time limit" in r.json()["detail"] and r.headers["retry-after"]
+            assert r.status_code == 503 and "read timeout" in r.json()["detail"], r.text
+            assert "time limit" not in r.json()["detail"] and getattr(runner, "killed", 0) == killed
             assert got  # it did connect: the endpoint is allowed
             r = c.get("/sparql", params={"query": f"SELECT * WHERE {{ SERVICE <{url}x> {{ ?s ?p ?o }} }}"})
             assert r.status_code == 400  # not the allowed URL
-            for _ in range(100):  # the replacement worker starts
-                r = c.get("/sparql", params={"query": "ASK { ?s ?p ?o }"})
-                if r.status_code == 200:
-                    break
-            assert r.status_code == 200
+            r = c.post("/sparql/update", data={"update": f"LOAD <{url}> INTO GRAPH <{codec.home_iri('paper_lab')}>"},
+                       headers=AUTH)
+            assert r.status_code == 503 and "read timeout" in r.json()["detail"], r.text
+            assert snapshot(world) == before
+            r = c.get("/sparql", params={"query": "ASK { ?s ?p ?o }"})
+            assert r.status_code == 200 and r.json()["boolean"] is True
     finally:
-        app.state.query_runner.close()
+        runner.close()
+        app.state.service_relay.close()
 
 
 def test_connections_are_bounded(world: World) -> None:
