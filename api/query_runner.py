@@ -35,7 +35,6 @@ from typing import Any, Protocol
 import pyoxigraph as ox
 
 from semantic_twin.errors import InvalidQueryError, QueryTimeoutError, StoreError, TwinError
-from semantic_twin.store import EmbeddedStore
 from semantic_twin.world import World
 
 from .service_relay import SERVICE_TIMEOUT, is_relay_timeout
@@ -338,7 +337,7 @@ class ProcessRunner:
 def make_runner(world: World, *, timeout_s: float, max_abandoned: int = 2, workers: int = 2,
                 isolation: str = "auto") -> ThreadRunner | ProcessRunner:
     """Worker processes for the embedded store on disk (`isolation='auto'` or 'process'), else threads."""
-    path = world.store.path if isinstance(world.store, EmbeddedStore) else None
+    path = world.store.path
     if isolation == "process" and path is None:
         raise ValueError("process isolation needs the embedded store on disk")
     if isolation != "thread" and path is not None:

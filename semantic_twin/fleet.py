@@ -50,6 +50,7 @@ class FleetStore:
         self.stores, self.names = list(stores), list(names)
         self.write_lock = threading.RLock()
         self.generation = None  # other processes write too
+        self.path: Path | None = None
         self.snapshot_dir: Path | None = None
         self._placed: dict[str, int] = {}
         self._lock = threading.Lock()

@@ -46,6 +46,11 @@ class Store(Protocol):
         ...
 
     @property
+    def path(self) -> Path | None:
+        """The store's directory on this machine's disk (None: in memory, or behind a server)."""
+        ...
+
+    @property
     def snapshot_dir(self) -> Path | None:
         """Where image snapshots may be kept beside the store (None: nowhere)."""
         ...
@@ -205,6 +210,7 @@ class RemoteStore:
         self._http = httpx.Client(timeout=timeout_s)
         self.write_lock = threading.RLock()
         self.generation = None  # other processes write to the server too
+        self.path: Path | None = None
         self.snapshot_dir = None
         self._limits = threading.local()
 
