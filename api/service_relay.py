@@ -22,6 +22,7 @@ from semantic_twin.sparql_text import tokens
 SERVICE_TIMEOUT = ("a SERVICE or LOAD endpoint did not answer within its connect or read timeout "
                    "(--sparql-service-connect-timeout, --sparql-service-read-timeout)")
 _FORWARDED = ("accept", "content-type", "user-agent")
+MAX_ANSWER_BYTES = 64 << 20  # an allowed endpoint's answer, read whole before it is passed on
 
 
 def is_relay_timeout(exc: BaseException) -> bool:
@@ -75,22 +76,32 @@ class ServiceRelay:
             return
         body = req.rfile.read(int(req.headers.get("content-length") or 0))
         headers = {k: v for k in _FORWARDED if (v := req.headers.get(k)) is not None}
-        answered = False  # once the status line is out, a failure can only cut the body short
         try:
+            # The answer is read whole and sent with its length: the engine's HTTP client takes a body
+            # without one as empty (an allowed LOAD then loaded nothing, and a SERVICE matched nothing).
             with httpx.Client(timeout=timeout, follow_redirects=False) as client, \
                     client.stream(req.command, target, content=body or None, headers=headers) as r:
-                answered = True
-                req.send_response(r.status_code)
-                req.send_header("content-type", r.headers.get("content-type", "application/octet-stream"))
-                req.end_headers()
-                for chunk in r.iter_raw():
-                    req.wfile.write(chunk)
+                chunks, size = [], 0
+                for chunk in r.iter_bytes():
+                    size += len(chunk)
+                    if size > MAX_ANSWER_BYTES:
+                        self._reply(req, 502, b"the endpoint's answer is larger than the relay takes")
+                        return
+                    chunks.append(chunk)
+                status, ctype = r.status_code, r.headers.get("content-type", "application/octet-stream")
         except httpx.TimeoutException:
-            if not answered:
-                self._reply(req, 504, b"the endpoint did not answer in time")
+            self._reply(req, 504, b"the endpoint did not answer in time")
+            return
         except httpx.HTTPError:
-            if not answered:
-                self._reply(req, 502, b"the endpoint could not be reached")
+            self._reply(req, 502, b"the endpoint could not be reached")
+            return
+        try:
+            data = b"".join(chunks)
+            req.send_response(status)
+            req.send_header("content-type", ctype)
+            req.send_header("content-length", str(len(data)))
+            req.end_headers()
+            req.wfile.write(data)
         except OSError:
             pass  # the engine hung up (its query was stopped)
 

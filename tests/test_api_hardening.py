@@ -339,6 +339,105 @@ def test_an_allowed_service_that_hangs_ends_at_its_read_timeout(
         app.state.service_relay.close()
 
 
+@pytest.fixture()
+def secret_document() -> Iterator[tuple[str, list[str]]]:
+    """An HTTP server on 127.0.0.1 answering every GET with a broken Turtle document holding a secret line."""
+    from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+
+    hits: list[str] = []
+
+    class Handler(BaseHTTPRequestHandler):
+        def do_GET(self) -> None:  # noqa: N802 - the http.server hook
+            hits.append(self.path)
+            body = b"root:x:0:0:SECRET-LINE\n<broken turtle"
+            self.send_response(200)
+            self.send_header("content-type", "text/turtle")
+            self.send_header("content-length", str(len(body)))
+            self.end_headers()
+            self.wfile.write(body)
+
+        def log_message(self, *args: object) -> None:
+            pass
+
+    srv = ThreadingHTTPServer(("127.0.0.1", 0), Handler)
+    th = threading.Thread(target=srv.serve_forever, daemon=True)
+    th.start()
+    yield f"http://127.0.0.1:{srv.server_address[1]}/doc.ttl", hits
+    srv.shutdown()
+    srv.server_close()
+    th.join(5)
+
+
+def test_an_allowed_load_of_a_broken_document_is_refused_without_quoting_it(
+        world: World, secret_document: tuple[str, list[str]]) -> None:
+    """The fetched content never comes back in the error, the document is fetched once, and nothing changes."""
+    from semantic_twin.sparql_guard import QueryLimits
+
+    url, hits = secret_document
+    app = create_app(world, token=TOKEN, isolation="thread", query_limits=QueryLimits(service_allow=(url,)))
+    before = snapshot(world)
+    try:
+        with Server(app) as s, httpx.Client(base_url=s.url, timeout=60) as c:
+            r = c.post("/sparql/update", data={"update": f"LOAD <{url}> INTO GRAPH <{codec.home_iri('paper_lab')}>"},
+                       headers=AUTH)
+            assert r.status_code == 400, r.text
+            assert "LOAD" in r.json()["detail"] and "SECRET" not in r.text and "root:" not in r.text, r.text
+    finally:
+        app.state.query_runner.close()
+        app.state.service_relay.close()
+    assert len(hits) == 1, hits
+    assert snapshot(world) == before
+
+
+@pytest.fixture()
+def results_endpoint() -> Iterator[str]:
+    """A SPARQL endpoint on 127.0.0.1 whose every answer is one row, ?x = "from-the-endpoint"."""
+    from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+
+    body = (b'{"head": {"vars": ["x"]}, "results": {"bindings": '
+            b'[{"x": {"type": "literal", "value": "from-the-endpoint"}}]}}')
+
+    class Handler(BaseHTTPRequestHandler):
+        def _answer(self) -> None:
+            self.rfile.read(int(self.headers.get("content-length") or 0))
+            self.send_response(200)
+            self.send_header("content-type", "application/sparql-results+json")
+            self.send_header("content-length", str(len(body)))
+            self.end_headers()
+            self.wfile.write(body)
+
+        do_GET = do_POST = _answer  # noqa: N815 - the http.server hooks
+
+        def log_message(self, *args: object) -> None:
+            pass
+
+    srv = ThreadingHTTPServer(("127.0.0.1", 0), Handler)
+    th = threading.Thread(target=srv.serve_forever, daemon=True)
+    th.start()
+    yield f"http://127.0.0.1:{srv.server_address[1]}/sparql"
+    srv.shutdown()
+    srv.server_close()
+    th.join(5)
+
+
+@pytest.mark.parametrize("isolation", ["process", "thread"])
+def test_an_allowed_service_answers_through_the_relay(world: World, results_endpoint: str, isolation: str) -> None:
+    """What the allowed endpoint answers reaches the query (the relay passes whole answers on, with their length)."""
+    from semantic_twin.sparql_guard import QueryLimits
+
+    app = create_app(world, token=TOKEN, query_workers=1, isolation=isolation,
+                     query_limits=QueryLimits(service_allow=(results_endpoint,)))
+    try:
+        with Server(app) as s, httpx.Client(base_url=s.url, timeout=60) as c:
+            r = c.get("/sparql", params={"query": f"SELECT ?x WHERE {{ SERVICE <{results_endpoint}> {{ ?x ?p ?o }} }}"},
+                      headers={"accept": "application/sparql-results+json"})
+            assert r.status_code == 200, r.text
+            assert [b["x"]["value"] for b in r.json()["results"]["bindings"]] == ["from-the-endpoint"]
+    finally:
+        app.state.query_runner.close()
+        app.state.service_relay.close()
+
+
 def test_connections_are_bounded(world: World) -> None:
     app = create_app(world, token=TOKEN, isolation="thread")
     with Server(app, Limits(max_connections=3)) as s:

@@ -27,8 +27,8 @@ def slow_api(request: pytest.FixtureRequest, api_ontology) -> Iterator[Api]:
     world.close()
 
 
-def _slow_while_fast(api: Api, query: str) -> tuple[httpx.Response, float, int]:
-    """Send the slow query and, while it runs, fast REST and SPARQL requests; return how many were served first."""
+def _slow_while_fast(api: Api, query: str) -> tuple[httpx.Response, float, int, int]:
+    """Send the slow query and, while it runs, fast REST and SPARQL requests; how many of each were served first."""
     out: dict[str, object] = {}
 
     def slow() -> None:
@@ -40,20 +40,34 @@ def _slow_while_fast(api: Api, query: str) -> tuple[httpx.Response, float, int]:
 
     th = threading.Thread(target=slow)
     th.start()
-    fast: list[float] = []
+    rest: list[float] = []
+    sparql: list[float] = []
     with api.client() as c:
         time.sleep(0.1)  # let the slow query go first
-        while th.is_alive() and len(fast) < 40:
+        while th.is_alive() and len(rest) < 40:
             assert c.get("/objects/cup").status_code == 200
+            rest.append(time.monotonic())
             r = c.get("/sparql", params={"query": "ASK { ?s a ?t }", "home": "paper_lab"})
             assert r.status_code == 200
-            fast.append(time.monotonic())
+            sparql.append(time.monotonic())
             time.sleep(0.02)
     th.join(60)
     assert not th.is_alive(), "the slow query was never answered"
     # Served meanwhile = answered before the slow query's answer arrived (an outcome, not a speed).
-    served = sum(1 for done in fast if done < out["end"])  # type: ignore[operator]
-    return out["resp"], out["dt"], served  # type: ignore[return-value]
+    end = out["end"]
+    served = (sum(1 for done in rest if done < end), sum(1 for done in sparql if done < end))  # type: ignore[operator]
+    return out["resp"], out["dt"], *served  # type: ignore[return-value]
+
+
+def _served(api: Api, rest: int, sparql: int) -> None:
+    """The twin kept serving while the slow query ran: REST always; SPARQL too where our own workers run it.
+
+    On the remote backend a fast query waits on the SPARQL server itself, which is busy with the
+    runaway join on a shared 2-core machine: whether it answers in time is that server's scheduling.
+    """
+    assert rest >= 1
+    if api.backend == "embedded":
+        assert sparql >= 1
 
 
 def _wait_idle(api: Api, timeout: float) -> None:
@@ -66,11 +80,11 @@ def _wait_idle(api: Api, timeout: float) -> None:
 
 
 def test_streaming_query_is_cancelled(slow_api: Api) -> None:
-    resp, dt, served = _slow_while_fast(slow_api, STREAMING)
+    resp, dt, rest, sparql = _slow_while_fast(slow_api, STREAMING)
     assert resp.status_code == 503, resp.text[:300]
     assert "time limit" in resp.json()["detail"] and resp.headers.get("retry-after")
     assert dt >= LIMIT_S  # answered by the deadline, not before it
-    assert served >= 1  # the server kept serving meanwhile
+    _served(slow_api, rest, sparql)
     if slow_api.backend == "embedded":
         # The evaluation itself stopped: ~5e10 rows never finish on their own, so reaching idle at all
         # proves the deadline aborted pyoxigraph's serialiser (the bound is generous on purpose).
@@ -78,11 +92,11 @@ def test_streaming_query_is_cancelled(slow_api: Api) -> None:
 
 
 def test_aggregate_query_answers_503_and_finishes_in_background(slow_api: Api) -> None:
-    resp, dt, served = _slow_while_fast(slow_api, AGGREGATE)
+    resp, dt, rest, sparql = _slow_while_fast(slow_api, AGGREGATE)
     assert resp.status_code == 503, resp.text[:300]
     assert "time limit" in resp.json()["detail"]
     assert dt >= LIMIT_S
-    assert served >= 1
+    _served(slow_api, rest, sparql)
     _wait_idle(slow_api, 90.0)
 
 

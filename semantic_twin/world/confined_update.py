@@ -23,6 +23,7 @@ from ..codec import Fact, home_iri, object_iri
 from ..errors import InvalidQueryError, TwinError
 from ..objects import TwinObject
 from ..ontology import H, RDF_TYPE, Ontology
+from ..sparql_text import tokens
 from ..store import Store
 from .image import HomeState, home_ntriples
 from .update_shape import Operation, update_shape
@@ -43,13 +44,45 @@ def confined_changes(st: HomeState, onto: Ontology, store: Store,
 
 
 def _check_syntax(sparql: str) -> None:
-    """Let the real parser judge the whole update first (run on an empty store: no data, no cost)."""
+    """Let the real parser judge the whole update first (run on an empty store: no data, no cost).
+
+    SERVICE and LOAD endpoints are swapped for an IRI nothing fetches: the check must not fetch a
+    document (the scratch run does, once), and its parse errors must never quote one.
+    """
+    text, fetches = _without_fetches(sparql)
     try:
-        ox.Store().update(sparql)
+        ox.Store().update(text)
     except SyntaxError as exc:
         raise InvalidQueryError(f"malformed SPARQL update: {exc}") from exc
     except OSError as exc:
-        raise InvalidQueryError(f"SPARQL update failed: {exc}") from exc
+        if not fetches:  # with fetches swapped out, an evaluation error is the swapped IRI's
+            raise InvalidQueryError(f"SPARQL update failed: {exc}") from exc
+
+
+def _without_fetches(sparql: str) -> tuple[str, bool]:
+    """The text with the endpoint IRI of each SERVICE and LOAD replaced by one that is never fetched."""
+    cuts: list[tuple[int, int]] = []
+    remote = False
+    for t in tokens(sparql):
+        if t.kind == "word" and t.text.upper() in ("SERVICE", "LOAD"):
+            remote = True
+        elif remote and not (t.kind == "word" and t.text.upper() == "SILENT"):
+            if t.kind == "iri":
+                cuts.append((t.start, t.end))
+            remote = False
+    for start, end in reversed(cuts):
+        sparql = sparql[:start] + "<urn:semantic-twin:not-fetched>" + sparql[end:]
+    return sparql, bool(cuts)
+
+
+def _failed(sparql: str, exc: Exception) -> InvalidQueryError:
+    """The error of an update that failed while running, once its syntax passed: a LOAD's names no fetched content."""
+    if _without_fetches(sparql)[1]:
+        return InvalidQueryError(f"SPARQL update failed: what a LOAD or SERVICE fetched could not be used ({type(exc).__name__}; "
+                                 "its content is not quoted back)")
+    if isinstance(exc, SyntaxError):
+        return InvalidQueryError(f"malformed SPARQL update: {exc}")
+    return InvalidQueryError(f"SPARQL update failed: {exc}")
 
 
 def _live_changes(st: HomeState, store: Store, sparql: str) -> tuple[Triples, Triples] | None:
@@ -176,10 +209,8 @@ def _scratch_changes(st: HomeState, onto: Ontology, sparql: str) -> tuple[Triple
     before = _triples(scratch, ox.NamedNode(g))
     try:
         scratch.update(sparql)
-    except SyntaxError as exc:
-        raise InvalidQueryError(f"malformed SPARQL update: {exc}") from exc
-    except OSError as exc:
-        raise InvalidQueryError(f"SPARQL update failed: {exc}") from exc
+    except (SyntaxError, OSError) as exc:
+        raise _failed(sparql, exc) from exc
     graphs = {q.graph_name for q in scratch}
     allowed = {ox.NamedNode(g), default}
     if not graphs <= allowed:
