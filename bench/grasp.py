@@ -27,7 +27,9 @@ import pinocchio as pin
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from kinematics.collision import CollisionScene, WorldObstacle  # noqa: E402
-from kinematics.grasp import READY_CONFIGURATION, BasePose, GraspObject, find_base_pose, plan_grasp  # noqa: E402
+from kinematics.base_pose import find_base_pose  # noqa: E402
+from kinematics.grasp import plan_grasp  # noqa: E402
+from kinematics.grasp_poses import READY_CONFIGURATION, BasePose, GraspObject  # noqa: E402
 from kinematics.robot import TiagoModel  # noqa: E402
 
 TABLE = WorldObstacle("table1", pin.SE3(np.eye(3), np.array([1.0, 0.0, 0.36])), (0.6, 0.8, 0.72))

@@ -10,10 +10,13 @@ from kinematics.collision import CollisionReport, CollisionScene, Contact, World
 from kinematics.consistency import PAPER_DH, compare_dh, consistency_report, render_markdown
 from kinematics.errors import (InvalidArgumentError, InvalidConfigurationError, InvalidTargetError, KinematicsError,
                                UnknownFrameError, UnknownJointError)
-from kinematics.grasp import (READY_CONFIGURATION, BasePose, GraspObject, GraspPlan, Hold, Segment, find_base_pose,
-                              plan_grasp, plan_place, receptacle_walls, search_base_pose)
+from kinematics.base_pose import find_base_pose, search_base_pose
+from kinematics.grasp import GraspPlan, plan_grasp, plan_place
+from kinematics.grasp_poses import READY_CONFIGURATION, BasePose, GraspObject, Hold
 from kinematics.hand import HandPosture, close_to_contact
 from kinematics.ik import IKResult, solve_ik, solve_ik_batch
+from kinematics.phases import Segment
+from kinematics.receptacle import receptacle_walls
 from kinematics.robot import TiagoModel, world_T_base
 from kinematics.trajectory import Trajectory, quintic_trajectory
 

@@ -9,7 +9,8 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from kinematics.grasp import BasePose, GraspObject, plan_grasp
+from kinematics.grasp import plan_grasp
+from kinematics.grasp_poses import BasePose, GraspObject
 
 # The Hey5's actuated joints, closed on a cup (radians; limits 6.8, 9.3, 6.3).
 HAND_CLOSED = {"hand_index_joint": 5.0, "hand_mrl_joint": 6.0, "hand_thumb_joint": 4.5}

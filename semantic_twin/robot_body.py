@@ -10,7 +10,7 @@ from typing import TypeVar
 import numpy as np
 import pinocchio as pin
 
-from kinematics.grasp import GRASP_FRAME, BasePose
+from kinematics.grasp_poses import GRASP_FRAME, BasePose
 from kinematics.robot import TiagoModel
 
 from .objects import Pose, Size

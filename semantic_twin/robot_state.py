@@ -7,7 +7,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from kinematics.grasp import BasePose
+from kinematics.grasp_poses import BasePose
 from kinematics.robot import TiagoModel
 
 from .errors import InvalidRobotStateError, TwinError

@@ -210,7 +210,8 @@ def test_infeasible_simulation_changes_nothing(lab, planner):
 
 # --- one grasp path: the planner's kinematic checks are kinematics.grasp.plan_grasp --------------------
 def test_grasp_check_is_plan_grasp(lab):
-    from kinematics.grasp import BasePose, plan_grasp
+    from kinematics.grasp import plan_grasp
+    from kinematics.grasp_poses import BasePose
 
     from semantic_twin.tasks import geometry as G
     from semantic_twin.tasks.reach import APPROACH_M, default_robot

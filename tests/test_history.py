@@ -5,7 +5,7 @@ from __future__ import annotations
 import pyoxigraph as ox
 import pytest
 
-from kinematics.grasp import BasePose
+from kinematics.grasp_poses import BasePose
 from semantic_twin.errors import InvalidTimeError
 from semantic_twin.events import Event, EventHub, decode_stored, event_quads, events_graph, read_counter
 from semantic_twin.history import History, compact

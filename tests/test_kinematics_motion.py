@@ -6,8 +6,9 @@ import pytest
 
 from kinematics.collision import CollisionScene, WorldObstacle
 from kinematics.consistency import consistency_report, render_markdown, urdf_counts
-from kinematics.grasp import (PALM_CLEARANCE_M, READY_CONFIGURATION, BasePose, GraspObject, find_base_pose, plan_grasp,
-                              propose_base_poses, search_base_pose)
+from kinematics.base_pose import find_base_pose, propose_base_poses, search_base_pose
+from kinematics.grasp import plan_grasp
+from kinematics.grasp_poses import PALM_CLEARANCE_M, READY_CONFIGURATION, BasePose, GraspObject
 from kinematics.robot import TiagoModel, world_T_base
 from kinematics.trajectory import quintic_trajectory
 

@@ -123,7 +123,7 @@ def test_partial_sender_puts_what_changed_and_everything_after_a_failure() -> No
 
 
 def test_the_simulated_arm_starts_at_the_planners_ready_posture() -> None:
-    from kinematics.grasp import READY_CONFIGURATION
+    from kinematics.grasp_poses import READY_CONFIGURATION
     from robot_link.tiago import ARM_HOME
 
     assert ARM_HOME == READY_CONFIGURATION

@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from kinematics.grasp import BasePose
+from kinematics.grasp_poses import BasePose
 from kinematics.robot import TiagoModel
 from semantic_twin.errors import InvalidRobotStateError, InvalidTimeError
 from semantic_twin.objects import Pose, Size

@@ -22,7 +22,8 @@ from pathlib import Path
 import numpy as np
 import rerun as rr
 
-from kinematics.grasp import READY_CONFIGURATION, BasePose, GraspPlan, Hold
+from kinematics.grasp import GraspPlan
+from kinematics.grasp_poses import READY_CONFIGURATION, BasePose, Hold
 from kinematics.hand import finger_joints
 from kinematics.robot import world_T_base
 from kinematics.trajectory import quintic_profile

@@ -12,7 +12,8 @@ import numpy as np
 import pinocchio as pin
 
 from kinematics.collision import WorldObstacle
-from kinematics.grasp import BASE_RADIUS_M, BasePose, GraspObject, opening_heading, receptacle_walls
+from kinematics.grasp_poses import BASE_RADIUS_M, BasePose, GraspObject
+from kinematics.receptacle import opening_heading, receptacle_walls
 
 from ..codec import Room
 from ..objects import Pose, Size, TwinObject

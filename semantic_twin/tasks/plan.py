@@ -15,7 +15,8 @@ from typing import Any
 
 import numpy as np
 
-from kinematics.grasp import BasePose, GraspObject, GraspPlan, Hold
+from kinematics.grasp import GraspPlan
+from kinematics.grasp_poses import BasePose, GraspObject, Hold
 
 from ..errors import UnknownObjectError
 from ..objects import TwinObject
@@ -83,7 +84,7 @@ class _Run:
         self.chosen: dict[str, Chosen] = {}
         self.opened: list[str] = []  # containers this plan opened, to shut again
         self.proposed: dict[str, float] | None = None
-        self.q_arm: Any = None  # the arm's configuration (None: kinematics.grasp.READY_CONFIGURATION)
+        self.q_arm: Any = None  # the arm's configuration (None: kinematics.grasp_poses.READY_CONFIGURATION)
         self.hold: Hold | None = None  # how the hand holds the held object, from its pick
         self.pending: GraspPlan | None = None  # the checked arm motion of the next step
         self.motions: dict[int, GraspPlan] = {}

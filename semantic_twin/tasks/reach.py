@@ -1,6 +1,6 @@
 """Kinematic checks on TIAGo: can the hand reach a grasp (or a handle) from a base pose, collision-free; where to stand.
 
-A thin adapter over `kinematics.grasp`: `Reach.check` is `plan_grasp` (a pick: reach, approach, fingers
+A thin adapter over `kinematics.grasp` and `kinematics.base_pose`: `Reach.check` is `plan_grasp` (a pick: reach, approach, fingers
 closed to contact, lift, carry), `plan_place` (a placement of the held object) or `plan_grasp(touch=True)`
 (a handle or button), each from the arm's current configuration with every segment densely checked
 against the home and the robot itself; `Reach.search` is `search_base_pose` over candidates ordered by
@@ -20,8 +20,10 @@ from typing import Any
 
 
 from kinematics.collision import WorldObstacle
-from kinematics.grasp import (BASE_RADIUS_M, GRASP_CANDIDATES, BasePose, GraspObject, GraspPlan, Hold, arm_reach,
-                              plan_grasp, plan_place, propose_base_poses, search_base_pose, shoulder_distance)
+from kinematics.base_pose import propose_base_poses, search_base_pose
+from kinematics.grasp import GraspPlan, plan_grasp, plan_place
+from kinematics.grasp_poses import (BASE_RADIUS_M, GRASP_CANDIDATES, BasePose, GraspObject, Hold, arm_reach,
+                                    shoulder_distance)
 from kinematics.robot import TiagoModel
 
 APPROACH_M = 0.10
@@ -53,7 +55,7 @@ class ReachResult:
 @dataclass(frozen=True)
 class Motion:
     """What the arm does: "grasp" (a pick), "place" (the held object, `hold`) or "touch" (a handle, a button),
-    starting from q_current (None: kinematics.grasp.READY_CONFIGURATION)."""
+    starting from q_current (None: kinematics.grasp_poses.READY_CONFIGURATION)."""
 
     kind: str = "touch"
     q_current: Any = None

@@ -160,7 +160,7 @@ class LiveStreamer:
     def robot_motion(self, trajectory, base_pose=None, *, frame: str = "hand_grasping_frame") -> float:
         """Stream a joint trajectory (kinematics.trajectory.Trajectory) starting now; returns its end time.
 
-        base_pose: a pin.SE3 or kinematics.grasp.BasePose (default: the robot object's pose in the home).
+        base_pose: a pin.SE3 or kinematics.grasp_poses.BasePose (default: the robot object's pose in the home).
         The frames are sent in one batch (send_columns) with their future timestamps, so the viewer plays
         them in real time when following the live timeline.
         """
