@@ -6,7 +6,8 @@
     plan = kinematics.plan_grasp(robot, obj, base_pose, obstacles=[table])
 """
 
-from kinematics.collision import CollisionReport, CollisionScene, Contact, WorldObstacle
+from kinematics.collision import CollisionScene, WorldObstacle
+from kinematics.collision_report import CollisionReport, Contact
 from kinematics.consistency import PAPER_DH, compare_dh, consistency_report, render_markdown
 from kinematics.errors import (InvalidArgumentError, InvalidConfigurationError, InvalidTargetError, KinematicsError,
                                UnknownFrameError, UnknownJointError)

@@ -19,7 +19,8 @@ import coal
 import numpy as np
 import pinocchio as pin
 
-from kinematics.collision import DEFAULT_MAX_SWEEP_M, CollisionReport, CollisionScene, WorldObstacle
+from kinematics.collision import DEFAULT_MAX_SWEEP_M, CollisionScene, WorldObstacle
+from kinematics.collision_report import CollisionReport
 from kinematics.grasp_poses import (GRASP_CANDIDATES, READY_CONFIGURATION, BasePose, GraspObject, Hold, arm_reach,
                                     holding, shoulder_distance, side_grasp_poses)
 from kinematics.hand import MOTORS, OPEN, Closing, close_to_contact, posed

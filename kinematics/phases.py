@@ -14,7 +14,8 @@ from typing import Sequence
 import numpy as np
 import pinocchio as pin
 
-from kinematics.collision import DEFAULT_MAX_SWEEP_M, CollisionReport, CollisionScene, WorldObstacle
+from kinematics.collision import DEFAULT_MAX_SWEEP_M, CollisionScene, WorldObstacle
+from kinematics.collision_report import CollisionReport
 from kinematics.grasp_poses import GRASP_FRAME, READY_CONFIGURATION, BasePose
 from kinematics.hand import HandPosture
 from kinematics.ik import IKResult, solve_ik

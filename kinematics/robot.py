@@ -172,7 +172,7 @@ class TiagoModel:
         to frames (e.g. a held object), built once per key and kept on this model.
 
         The chain, limits and weights are the same; only where the locked links and attached bodies sit
-        changes, so collision data (`collision.robot_geometry`) is per variant.
+        changes, so collision data (`robot_geometry.robot_geometry`) is per variant.
         """
         def build(base: "TiagoModel") -> "TiagoModel":
             v = copy.copy(base)

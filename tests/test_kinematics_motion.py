@@ -92,7 +92,7 @@ def test_self_collision_checked_along_the_path_not_only_at_the_ends(robot):
 
 def test_pruned_checks_match_every_pair(robot):
     """The bounding-volume pruning is exact: same contacts as testing every robot/world and self pair."""
-    from kinematics.collision import robot_geometry
+    from kinematics.robot_geometry import robot_geometry
 
     geo = robot_geometry(robot)
     shelf = WorldObstacle("shelf", pin.SE3(np.eye(3), np.array([0.6, 0.0, 0.8])), (0.4, 0.6, 0.02))

@@ -89,7 +89,7 @@ class Reach:
 
     def warm_up(self) -> None:
         """Build the robot's cached collision data and reach bound now rather than on the first check."""
-        from kinematics.collision import robot_geometry
+        from kinematics.robot_geometry import robot_geometry
 
         robot_geometry(self.robot)
         arm_reach(self.robot)

@@ -73,7 +73,7 @@ def log_contacts(rec: rr.RecordingStream, contacts: Sequence, link_positions: Ma
                  other_positions: Mapping[str, np.ndarray] | None = None) -> None:
     """Collisions highlighted at `/physical/contacts`: a red marker on each link involved, labelled with the pair.
 
-    `contacts` are `kinematics.collision.Contact`s (link, other, self_collision); positions are world
+    `contacts` are `kinematics.collision_report.Contact`s (link, other, self_collision); positions are world
     positions of the links (and of the obstacles, for a line to them). An empty list clears the highlight.
     """
     if not contacts:
