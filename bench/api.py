@@ -23,7 +23,6 @@ import argparse
 import http.client
 import json
 import os
-import socket
 import statistics
 import subprocess
 import sys
@@ -38,7 +37,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "bench"))
 
-from processes import wait_up  # noqa: E402
+from processes import free_port, stop, wait_up  # noqa: E402
 from semantic_twin.codec import home_iri  # noqa: E402
 from semantic_twin.world import World  # noqa: E402
 
@@ -48,12 +47,6 @@ ACCEPT_JSON = {"Accept": "application/sparql-results+json"}
 # Our clients send the server's token: anonymous clients may have only 4 SPARQL requests in flight
 # (api/limits.py), and oxigraph serve has no such bound.
 TOKEN = {"Authorization": "Bearer bench"}
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def oxigraph_exe() -> str:
@@ -209,11 +202,7 @@ def main(argv: list[str] | None = None) -> int:
                           f"p99 {r['p99_ms']:8.2f} ms  rows {r['rows']}  errors {r['errors']}", file=sys.stderr)
         finally:
             for p in procs:
-                p.terminate()
-                try:
-                    p.wait(timeout=10)
-                except subprocess.TimeoutExpired:
-                    p.kill()
+                stop(p)
 
     by = {(r["home"], r["workload"]): r for r in results}
     print(f"\n{args.clients} clients x {args.duration:g} s; {os.cpu_count()} CPUs; "

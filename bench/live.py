@@ -33,6 +33,7 @@ from typing import Any
 import httpx
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+from processes import free_port, stop, wait_up  # noqa: E402
 from synthetic import synthetic_home  # noqa: E402
 
 from semantic_twin.client import TwinClient  # noqa: E402
@@ -52,14 +53,6 @@ def row(part: str, metric: str, value: float, unit: str, target: str, replaces: 
     return {"part": part, "metric": metric, "value": value, "unit": unit, "target": target, "replaces": replaces}
 
 
-def free_port() -> int:
-    import socket
-
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 class Server:
     """`semantic-twin serve` on a fresh data directory, loopback only."""
 
@@ -69,20 +62,10 @@ class Server:
         exe = Path(sys.executable).parent / "semantic-twin"
         self.proc = subprocess.Popen([str(exe), "serve", "--data", str(data), "--port", str(self.port),
                                       "--token", TOKEN], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        deadline = time.monotonic() + 120
-        while True:
-            try:
-                if httpx.get(self.url + "/health", timeout=1).status_code == 200:
-                    break
-            except httpx.HTTPError:
-                pass
-            if time.monotonic() > deadline or self.proc.poll() is not None:
-                raise RuntimeError("the server did not start")
-            time.sleep(0.2)
+        wait_up(self.port, "/health", self.proc)
 
     def stop(self) -> None:
-        self.proc.terminate()
-        self.proc.wait(timeout=30)
+        stop(self.proc, timeout=30)
 
 
 def full_state(t: float, k: int, hold: dict[str, float], table: Any) -> dict[str, Any]:

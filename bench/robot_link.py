@@ -34,7 +34,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.append(str(ROOT / "bench"))  # after ROOT: this script shares its name with the robot_link package
 
-from processes import wait_up  # noqa: E402
+from processes import free_port, stop, wait_up  # noqa: E402
 from robot_link.bag import replay  # noqa: E402
 from robot_link.launch import node_command, ros_env, ros_missing  # noqa: E402
 from robot_link.record import record  # noqa: E402
@@ -47,26 +47,10 @@ HOME = "paper_lab"
 TICK_S = os.sysconf("SC_CLK_TCK")
 
 
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 def cpu_s(pid: int) -> float:
     """User + system CPU seconds of a process."""
     fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
     return (int(fields[11]) + int(fields[12])) / TICK_S
-
-
-def end(proc: subprocess.Popen) -> None:
-    """Terminate a process this bench started (kill it if it lingers)."""
-    proc.terminate()
-    try:
-        proc.wait(timeout=10)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        proc.wait()
 
 
 def start_twin(tmp: Path) -> tuple[subprocess.Popen, int]:
@@ -156,7 +140,7 @@ def bench_live(tmp: Path, duration_s: float) -> dict[str, Any]:
                 "cpu_percent": {**cpu, "bridge+twin": cpu["bridge"] + cpu["twin"]}}
     finally:
         for p in [*reversed(procs), twin]:
-            end(p)
+            stop(p)
 
 
 def bench_replay(tmp: Path, bag_s: float) -> dict[str, Any]:
@@ -178,7 +162,7 @@ def bench_replay(tmp: Path, bag_s: float) -> dict[str, Any]:
             link = TwinLink(f"http://127.0.0.1:{port}", TOKEN, HOME, "tiago")
             stats = replay(bag, partial(link.put_state), rate=None, max_hz=hz)
         finally:
-            end(twin)
+            stop(twin)
         out[name] = {"states": stats.states, "wall_s": stats.wall_s, "speedup": stats.speedup}
     return out
 

@@ -9,8 +9,6 @@ loads the recording, puts the time cursor at the grasp and saves a screenshot.
 from __future__ import annotations
 
 import argparse
-import socket
-import subprocess
 import sys
 import tempfile
 import time
@@ -18,12 +16,9 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "bench"))
 
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+from processes import free_port, stop  # noqa: E402
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -50,7 +45,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"recorded {rrd} ({summary.seconds:.2f} s); grasp {summary.grasp_reason}")
         if cursor is None:
             cursor = summary.contact_time if summary.contact_time is not None else summary.end_time
-    proc, client = start_headless_viewer(_free_port(), extra_args=("--window-size", args.size, "--renderer", "vulkan"),
+    proc, client = start_headless_viewer(free_port(), extra_args=("--window-size", args.size, "--renderer", "vulkan"),
                                          delay_s=0.2)
     try:
         if client is None:
@@ -64,11 +59,7 @@ def main(argv: list[str] | None = None) -> int:
         client.save_screenshot(str(args.out))
         print(f"wrote {args.out}")
     finally:
-        proc.terminate()
-        try:
-            proc.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
+        stop(proc)
         tmp.cleanup()
     return 0
 

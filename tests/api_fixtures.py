@@ -8,18 +8,16 @@ other tests clear with DROP ALL).
 from __future__ import annotations
 
 import os
-import subprocess
 import threading
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import httpx
 import pytest
 import uvicorn
-from servers import free_port, oxigraph_binary, wait_http  # noqa: F401  (re-exported to test modules)
+from servers import free_port, start_oxigraph, stop, wait_http  # noqa: F401  (re-exported to test modules)
 
 from api.app import create_app
 from semantic_twin.ontology import Ontology
@@ -28,25 +26,6 @@ from semantic_twin.world import World
 
 TOKEN = "test-token-5f3a"
 AUTH = {"Authorization": f"Bearer {TOKEN}"}
-
-
-def start_oxigraph(location: Path, extra: list[str] | None = None) -> tuple[subprocess.Popen, str]:
-    port = free_port()
-    proc = subprocess.Popen([oxigraph_binary(), "serve", "--location", str(location), "--bind",
-                             f"127.0.0.1:{port}", *(extra or [])],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    url = f"http://127.0.0.1:{port}"
-    wait_http(url + "/query?query=ASK%7B%7D", proc)
-    return proc, url
-
-
-def stop(proc: subprocess.Popen) -> None:
-    proc.terminate()
-    try:
-        proc.wait(timeout=10)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        proc.wait()
 
 
 class UvicornThread:
@@ -127,4 +106,4 @@ def api(request: pytest.FixtureRequest, api_ontology: Ontology) -> Iterator[Api]
 
 
 __all__ = ["TOKEN", "AUTH", "Api", "UvicornThread", "api", "api_ontology", "api_oxigraph", "free_port",
-           "make_world", "snapshot", "start_oxigraph", "stop", "wait_http", "oxigraph_binary"]
+           "make_world", "snapshot", "start_oxigraph", "stop", "wait_http"]

@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-import subprocess
 from collections.abc import Iterator
 
 import pytest
 from ros import rosmaster  # noqa: F401 (the fixture of the ROS 1 tests)
-from servers import free_port, oxigraph_binary, start_virtuoso, wait_http
+from servers import start_oxigraph, start_virtuoso, stop
 
 from semantic_twin.ontology import Ontology
 from semantic_twin.store import EmbeddedStore, RemoteStore, Store
@@ -24,17 +23,9 @@ def ontology(tmp_path_factory: pytest.TempPathFactory) -> Ontology:
 @pytest.fixture(scope="session")
 def oxigraph_server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
     """A real `oxigraph serve` on 127.0.0.1; yields its base URL."""
-    port = free_port()
-    location = tmp_path_factory.mktemp("oxigraph")
-    proc = subprocess.Popen(
-        [oxigraph_binary(), "serve", "--location", str(location), "--bind", f"127.0.0.1:{port}"],
-        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-    )
-    url = f"http://127.0.0.1:{port}"
-    wait_http(url + "/query?query=ASK%7B%7D", proc)
+    proc, url = start_oxigraph(tmp_path_factory.mktemp("oxigraph"))
     yield url
-    proc.terminate()
-    proc.wait(timeout=10)
+    stop(proc)
 
 
 @pytest.fixture(scope="session")
@@ -42,8 +33,7 @@ def virtuoso_server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
     """A real Virtuoso 7 on 127.0.0.1; yields its HTTP base URL."""
     proc, url = start_virtuoso(tmp_path_factory.mktemp("virtuoso"))
     yield url
-    proc.terminate()
-    proc.wait(timeout=30)
+    stop(proc, timeout=30)
 
 
 def clear_twin_graphs(store: Store) -> None:

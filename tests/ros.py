@@ -7,14 +7,13 @@ from __future__ import annotations
 
 import os
 import subprocess
-import time
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
 
 import pytest
-from servers import free_port
+from servers import free_port, stop, wait_until
 
 from robot_link.launch import node_command, ros_env, ros_missing, ros_python
 
@@ -48,20 +47,16 @@ class Master:
     def wait_up(self, timeout_s: float = 20.0) -> None:
         import xmlrpc.client
 
-        deadline = time.monotonic() + timeout_s
-        while True:
+        def answers() -> bool:
             try:
                 xmlrpc.client.ServerProxy(self.uri).getPid("/test")
-                return
+                return True
             except OSError:
-                if time.monotonic() > deadline or self.proc.poll() is not None:
-                    raise RuntimeError(f"rosmaster at {self.uri} did not come up")
-                time.sleep(0.05)
+                return False
+        wait_until(answers, self.proc, f"rosmaster at {self.uri}", timeout_s)
 
     def stop(self) -> None:
-        if self.proc.poll() is None:
-            self.proc.terminate()
-            self.proc.wait(timeout=10)
+        stop(self.proc)
 
     def node(self, module: str, argv: Sequence[str], log: Path) -> subprocess.Popen:
         """Start robot_link.ros1.<module> with this master; stdout and stderr into `log`."""

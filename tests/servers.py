@@ -7,6 +7,7 @@ import socket
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import httpx
@@ -29,17 +30,57 @@ def oxigraph_binary() -> str:
     return found
 
 
-def wait_http(url: str, proc: subprocess.Popen | None = None, timeout: float = 30.0) -> None:
-    """Wait until `url` answers over HTTP (or the process died, or `timeout` passed)."""
+def wait_until(answers: Callable[[], bool], proc: subprocess.Popen | None, what: str, timeout: float = 30.0) -> None:
+    """Return once `answers()` is true; RuntimeError (with the output, if piped) if `proc` exits or time runs out."""
     deadline = time.monotonic() + timeout
-    while True:
+    while not answers():
+        if proc is not None and proc.poll() is not None:
+            out = proc.stdout.read() if proc.stdout is not None else ""
+            raise RuntimeError(f"{what} exited with {proc.returncode} before it answered: {out}")
+        if time.monotonic() > deadline:
+            raise RuntimeError(f"{what} did not come up in {timeout:g} s")
+        time.sleep(0.05)
+
+
+def wait_http(url: str, proc: subprocess.Popen | None = None, timeout: float = 30.0) -> None:
+    """Wait until `url` answers over HTTP, any status (RuntimeError if the process died, or `timeout` passed)."""
+    def answers() -> bool:
         try:
             httpx.get(url, timeout=1.0)
-            return
+            return True
         except httpx.HTTPError:
-            if time.monotonic() > deadline or (proc is not None and proc.poll() is not None):
-                raise RuntimeError(f"{url} did not come up")
-            time.sleep(0.05)
+            return False
+    wait_until(answers, proc, url, timeout)
+
+
+def listening(port: int) -> bool:
+    """True if something accepts TCP connections on 127.0.0.1:`port`."""
+    try:
+        socket.create_connection(("127.0.0.1", port), timeout=0.5).close()
+        return True
+    except OSError:
+        return False
+
+
+def stop(proc: subprocess.Popen, timeout: float = 10.0) -> None:
+    """Terminate a process the test started and reap it; kill it if it outlives `timeout`."""
+    proc.terminate()
+    try:
+        proc.wait(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
+
+
+def start_oxigraph(location: Path, extra: list[str] | None = None) -> tuple[subprocess.Popen, str]:
+    """A real `oxigraph serve` on a free loopback port over `location`; (process, base URL) once it answers."""
+    port = free_port()
+    proc = subprocess.Popen([oxigraph_binary(), "serve", "--location", str(location), "--bind",
+                             f"127.0.0.1:{port}", *(extra or [])],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    url = f"http://127.0.0.1:{port}"
+    wait_http(url + "/query?query=ASK%7B%7D", proc)
+    return proc, url
 
 
 VIRTUOSO_INI = """[Database]

@@ -9,7 +9,7 @@ import sys
 from pathlib import Path
 
 import pytest
-from servers import free_port
+from servers import free_port, stop
 
 import semantic_twin
 from semantic_twin.app.cli import main
@@ -79,8 +79,7 @@ def test_serve_prints_where_it_listens_and_warns_without_a_viewer(tmp_path: Path
         assert f"no Rerun viewer answers at rerun+http://127.0.0.1:{no_viewer}/proxy" in text
         assert f"http://127.0.0.1:{port}/docs" in text and "paper_lab" in text
     finally:
-        proc.terminate()
-        proc.wait(timeout=20)
+        stop(proc, timeout=20)
 
 
 def test_the_console_script_is_the_app_cli() -> None:

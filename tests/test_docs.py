@@ -14,10 +14,8 @@ import os
 import re
 import shlex
 import shutil
-import socket
 import subprocess
 import sys
-import time
 import tokenize
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -25,7 +23,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from servers import free_port
+from servers import free_port, listening, stop, wait_until
 
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
@@ -140,19 +138,6 @@ def map_ports(text: str, port_map: dict[str, str]) -> str:
                   text)
 
 
-def _wait_port(port: int, proc: subprocess.Popen, what: str) -> None:
-    deadline = time.monotonic() + 180
-    while time.monotonic() < deadline:
-        if proc.poll() is not None:
-            raise AssertionError(f"{what} exited: {proc.stdout.read() if proc.stdout else ''}")
-        try:
-            socket.create_connection(("127.0.0.1", port), timeout=0.5).close()
-            return
-        except OSError:
-            time.sleep(0.2)
-    raise AssertionError(f"{what} did not listen on {port}")
-
-
 def seed_classification(data_dir: Path, warm: Path) -> None:
     """Give a data directory the classification cache a first start would compute (HermiT takes seconds)."""
     (data_dir / "cache").mkdir(parents=True, exist_ok=True)
@@ -202,16 +187,11 @@ class Shell:
         proc = subprocess.Popen(words, cwd=self.cwd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                                 text=True)
         self.background.append(proc)
-        _wait_port(port, proc, f"{where}: {' '.join(words)}")
+        wait_until(lambda: listening(port), proc, f"{where}: {' '.join(words)}", timeout=180)
 
     def stop(self) -> None:
         for proc in reversed(self.background):
-            proc.terminate()
-            try:
-                proc.wait(timeout=20)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait()
+            stop(proc, timeout=20)
         self.background.clear()
 
 

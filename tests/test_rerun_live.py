@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 from rerun.chunk import RrdReader
-from servers import free_port
+from servers import free_port, stop
 from test_rerun_view import rows
 
 from semantic_twin.viz.live import LiveStreamer
@@ -71,16 +71,6 @@ def test_refuses_a_non_loopback_viewer(small_home):
     with pytest.raises(ValueError, match="loopback"):
         LiveStreamer(small_home, "rerun+http://10.0.0.5:9876/proxy", home="flat")
     LiveStreamer(small_home, "rerun+http://127.0.0.1:9876/proxy", home="flat")  # accepted, not started
-
-
-def _stop(proc) -> None:
-    import subprocess
-
-    proc.terminate()
-    try:
-        proc.wait(timeout=10)
-    except subprocess.TimeoutExpired:
-        proc.kill()
 
 
 def test_serve_rerun_streams_a_rest_move_to_a_headless_viewer(tmp_path):
@@ -148,8 +138,8 @@ def test_serve_rerun_streams_a_rest_move_to_a_headless_viewer(tmp_path):
         assert got is not None and np.allclose(got, [3.0, -3.3, 0.75 + 0.05], atol=1e-4), got
     finally:
         if serve is not None:
-            _stop(serve)
-        _stop(viewer)
+            stop(serve)
+        stop(viewer)
 
 
 def test_robot_state_messages_move_the_arm_in_the_live_view(small_home, tmp_path):
