@@ -6,8 +6,9 @@ import pytest
 
 from kinematics.collision import CollisionScene, WorldObstacle
 from kinematics.consistency import consistency_report, render_markdown, urdf_counts
-from kinematics.grasp import (PALM_CLEARANCE_M, READY_CONFIGURATION, BasePose, GraspObject, find_base_pose, plan_grasp,
-                              propose_base_poses, search_base_pose)
+from kinematics.base_pose import find_base_pose, propose_base_poses, search_base_pose
+from kinematics.grasp import plan_grasp
+from kinematics.grasp_poses import PALM_CLEARANCE_M, READY_CONFIGURATION, BasePose, GraspObject
 from kinematics.robot import TiagoModel, world_T_base
 from kinematics.trajectory import quintic_trajectory
 
@@ -91,7 +92,7 @@ def test_self_collision_checked_along_the_path_not_only_at_the_ends(robot):
 
 def test_pruned_checks_match_every_pair(robot):
     """The bounding-volume pruning is exact: same contacts as testing every robot/world and self pair."""
-    from kinematics.collision import robot_geometry
+    from kinematics.robot_geometry import robot_geometry
 
     geo = robot_geometry(robot)
     shelf = WorldObstacle("shelf", pin.SE3(np.eye(3), np.array([0.6, 0.0, 0.8])), (0.4, 0.6, 0.02))
