@@ -114,10 +114,11 @@ def objects_router(world: World, auth: Auth, *, default_home: str) -> APIRouter:
         router.add_api_route(path or "/", shortcut, methods=[method], dependencies=deps, operation_id=name, **kw,
                              **linked("", {}))
 
-    HomeP = Path(..., pattern=ID_PATTERN, description="home id")
-    IdP = Path(..., pattern=ID_PATTERN, description="object id")
+    HomeP = Path(..., pattern=ID_PATTERN, description="id of the home (GET /homes lists them)")
+    IdP = Path(..., pattern=ID_PATTERN, description="id of the object in that home")
 
-    @router.get("/health", response_model=M.HealthOut, tags=["service"], responses=error_responses(503))
+    @router.get("/health", response_model=M.HealthOut, tags=["service"], responses=error_responses(503),
+                response_description="the service and its store answer")
     def health() -> Response:
         """Liveness and store reachability (never needs a token)."""
         try:
@@ -126,7 +127,8 @@ def objects_router(world: World, auth: Auth, *, default_home: str) -> APIRouter:
             return json_response({"status": "degraded", "store": str(exc), "homes": 0}, 503)
         return json_response({"status": "ok", "store": type(world.store).__name__, "homes": n})
 
-    @router.get("/homes", response_model=M.HomesOut, tags=["homes"], responses=reads)
+    @router.get("/homes", response_model=M.HomesOut, tags=["homes"], responses=reads,
+                response_description="the default home and the ids of the homes the caller may read")
     def list_homes(request: Request) -> Response:
         """Ids of every home in the store (a scoped token sees its own)."""
         who = auth.reader(request)
@@ -138,7 +140,8 @@ def objects_router(world: World, auth: Auth, *, default_home: str) -> APIRouter:
         return json_response(home_out(world, home))
 
     router.add_api_route("/homes/{home}", get_home, methods=["GET"], dependencies=[read], tags=["homes"],
-                         response_model=M.HomeOut, responses=reads)
+                         response_model=M.HomeOut, responses=reads,
+                         response_description="the home")
 
     def list_objects(request: Request, home: str = HomeP) -> Response:
         """Objects matching every filter, ordered by id; state filters are `name=value` (e.g. `isOpen=false`)."""
@@ -153,6 +156,7 @@ def objects_router(world: World, auth: Auth, *, default_home: str) -> APIRouter:
         return json_response({"home": home, "total": len(found), "objects": _objs(page)})
 
     route("GET", "/objects", list_objects, deps=read, response_model=M.ObjectsPage, tags=["objects"], responses=reads,
+          response_description="the page of matching objects and how many match",
           openapi_extra={"parameters": FILTER_DOC})
 
     def get_object(home: str = HomeP, oid: str = IdP,
@@ -162,7 +166,7 @@ def objects_router(world: World, auth: Auth, *, default_home: str) -> APIRouter:
         return json_response(source.get(home, oid).as_dict())
 
     route("GET", "/objects/{oid}", get_object, deps=read, response_model=M.ObjectOut, tags=["objects"],
-          responses=reads)
+          responses=reads, response_description="the object, with its derived types, relations and thermal links")
 
     def create_object(body: M.ObjectIn, home: str = HomeP) -> Response:
         """Add an object; derived fields in the body (types, relations, …) are ignored and recomputed."""
@@ -172,7 +176,8 @@ def objects_router(world: World, auth: Auth, *, default_home: str) -> APIRouter:
         return json_response(o.as_dict(), 201)
 
     route("POST", "/objects", create_object, deps=write, response_model=M.ObjectOut, status_code=201,
-          tags=["objects"], responses=writes, links=("get_object", "patch_object", "delete_object"))
+          tags=["objects"], responses=writes, response_description="the object as created, derived fields included",
+          links=("get_object", "patch_object", "delete_object"))
 
     def patch_object(body: M.ObjectPatch, home: str = HomeP, oid: str = IdP) -> Response:
         """Change pose, size, states (merged), mass, material, room or label; relations are re-derived.
@@ -193,7 +198,7 @@ def objects_router(world: World, auth: Auth, *, default_home: str) -> APIRouter:
         return json_response(world.update(home, oid, **changes, source="rest").as_dict())
 
     route("PATCH", "/objects/{oid}", patch_object, deps=write, response_model=M.ObjectOut, tags=["objects"],
-          responses=writes)
+          responses=writes, response_description="the object as it is after the change")
 
     def delete_object(home: str = HomeP, oid: str = IdP) -> Response:
         """Delete an object; relations that pointed at it are recomputed."""
@@ -201,7 +206,7 @@ def objects_router(world: World, auth: Auth, *, default_home: str) -> APIRouter:
         return Response(status_code=204)
 
     route("DELETE", "/objects/{oid}", delete_object, deps=write, status_code=204, tags=["objects"],
-          responses=error_responses(401, 403, 404, 405, 421, 422, 429, 503))
+          response_description="deleted; no body", responses=error_responses(401, 403, 404, 405, 421, 422, 429, 503))
 
     # --- planning questions ----------------------------------------------------------------------
     def heaters(home: str = HomeP, oid: str = IdP) -> Response:
@@ -209,46 +214,49 @@ def objects_router(world: World, auth: Auth, *, default_home: str) -> APIRouter:
         return json_response({"home": home, "object": oid, "appliances": _objs(world.heaters_for(home, oid))})
 
     route("GET", "/objects/{oid}/heaters", heaters, deps=read, response_model=M.AgentsOut, tags=["planning"],
-          responses=reads)
+          responses=reads, response_description="the appliances that can heat the object")
 
     def coolers(home: str = HomeP, oid: str = IdP) -> Response:
         """Appliances that can cool the object."""
         return json_response({"home": home, "object": oid, "appliances": _objs(world.coolers_for(home, oid))})
 
     route("GET", "/objects/{oid}/coolers", coolers, deps=read, response_model=M.AgentsOut, tags=["planning"],
-          responses=reads)
+          responses=reads, response_description="the appliances that can cool the object")
 
     def contents(home: str = HomeP, oid: str = IdP) -> Response:
         """Objects inside a receptacle."""
         return json_response({"home": home, "object": oid, "contents": _objs(world.contents(home, oid))})
 
     route("GET", "/objects/{oid}/contents", contents, deps=read, response_model=M.ContentsOut, tags=["planning"],
-          responses=reads)
+          responses=reads, response_description="the objects inside the receptacle")
 
     def can_heat(home: str = HomeP, oid: str = IdP,
-                 appliance: str = Path(..., pattern=ID_PATTERN),
-                 mode: str = Query("heat", pattern="^(heat|cool)$")) -> Response:
+                 appliance: str = Path(..., pattern=ID_PATTERN, description="id of the appliance to ask about"),
+                 mode: str = Query("heat", pattern="^(heat|cool)$",
+                                   description="heat: can it heat the object; cool: can it cool it")) -> Response:
         """Whether the appliance can heat (or cool, `mode=cool`) the object, and the rule that decides it."""
         ok, reason = world.why_not_heat(home, oid, appliance, mode)
         return json_response({"home": home, "object": oid, "appliance": appliance, "mode": mode,
                               "possible": bool(ok), "reason": reason})
 
     route("GET", "/objects/{oid}/check/{appliance}", can_heat, deps=read, response_model=M.CheckOut,
-          tags=["planning"], responses=reads)
+          tags=["planning"], responses=reads, response_description="the verdict and the deciding rule")
 
     def heatable(home: str = HomeP) -> Response:
         """Every object some appliance can heat, with those appliances."""
         items = [{"object": o.as_dict(), "appliances": _objs(a)} for o, a in world.heatable(home)]
         return json_response({"home": home, "items": items})
 
-    route("GET", "/heatable", heatable, deps=read, response_model=M.ThermalOut, tags=["planning"], responses=reads)
+    route("GET", "/heatable", heatable, deps=read, response_model=M.ThermalOut, tags=["planning"], responses=reads,
+          response_description="each heatable object with the appliances that can heat it")
 
     def coolable(home: str = HomeP) -> Response:
         """Every object some appliance can cool, with those appliances."""
         items = [{"object": o.as_dict(), "appliances": _objs(a)} for o, a in world.coolable(home)]
         return json_response({"home": home, "items": items})
 
-    route("GET", "/coolable", coolable, deps=read, response_model=M.ThermalOut, tags=["planning"], responses=reads)
+    route("GET", "/coolable", coolable, deps=read, response_model=M.ThermalOut, tags=["planning"], responses=reads,
+          response_description="each coolable object with the appliances that can cool it")
 
     def closed_receptacles(home: str = HomeP) -> Response:
         """Openable receptacles that are closed, with what is inside each."""
@@ -256,7 +264,7 @@ def objects_router(world: World, auth: Auth, *, default_home: str) -> APIRouter:
         return json_response({"home": home, "items": items})
 
     route("GET", "/closed-receptacles", closed_receptacles, deps=read, response_model=M.ClosedReceptaclesOut,
-          tags=["planning"], responses=reads)
+          tags=["planning"], responses=reads, response_description="each closed receptacle with its contents")
 
     return router
 
