@@ -19,6 +19,7 @@ from semantic_twin.objects import ID_PATTERN
 from semantic_twin.thor import thor_specs
 from semantic_twin.world import World
 
+from . import models as M
 from .auth import Auth
 from .errors import ApiError, error_responses
 from .limits import json_body
@@ -46,7 +47,7 @@ class HomeIn(BaseModel):
                                   "id": "flat2", "label": "Second flat",
                                   "rooms": [{"id": "kitchen", "class": "Room", "label": "Kitchen",
                                              "bounds": [-5.0, -5.0, 5.0, 5.0]}]}]})
-    id: str = Field(pattern=ID_PATTERN, description="home id")
+    id: str = Field(pattern=ID_PATTERN, description="id of the new home: 1-128 letters, digits, '_' or '-', letter first")
     label: Optional[str] = Field(None, max_length=256, description="human-readable name")
     rooms: list[RoomIn] = Field(default_factory=list, max_length=256, description="the home's rooms")
 
@@ -65,10 +66,11 @@ def homes_router(world: World, auth: Auth) -> APIRouter:
     """The whole-home write endpoints over `world`."""
     router = APIRouter(tags=["homes"])
     write = Depends(home_check(auth, "write", ""))
-    HomeP = Path(..., pattern=ID_PATTERN, description="home id")
+    HomeP = Path(..., pattern=ID_PATTERN, description="id of the home")
     writes = error_responses(400, 401, 403, 404, 405, 408, 409, 413, 415, 421, 422, 429, 503)
 
-    @router.post("/homes", status_code=201, dependencies=[Depends(json_body)], response_model=None, responses=writes)
+    @router.post("/homes", status_code=201, dependencies=[Depends(json_body)], response_model=M.HomeOut, responses=writes,
+                 response_description="the new home")
     def create_home(body: HomeIn, request: Request) -> Response:
         """Create an empty home with its rooms (409 if the id is taken)."""
         auth.require(request, "write", body.id)
@@ -79,7 +81,8 @@ def homes_router(world: World, auth: Auth) -> APIRouter:
         world.create_home(body.id, label=body.label, rooms=rooms)
         return json_response(home_out(world, body.id), 201)
 
-    @router.put("/homes/{home}/scene", status_code=201, dependencies=[write], responses=writes,
+    @router.put("/homes/{home}/scene", status_code=201, dependencies=[write], responses=writes, response_model=M.HomeOut,
+                response_description="the home the scene created",
                 openapi_extra={"requestBody": {"required": True, "content": {"text/turtle": {
                     "schema": {"type": "string"},
                     "example": "@prefix : <https://w3id.org/semantic-twin/household#> .\n"
@@ -93,13 +96,14 @@ def homes_router(world: World, auth: Auth) -> APIRouter:
         await run_in_threadpool(world.load_scene, data, home=home, fmt=ox.RdfFormat.TURTLE)
         return json_response(await run_in_threadpool(home_out, world, home), 201)
 
-    @router.put("/homes/{home}/thor", dependencies=[write, Depends(json_body)], responses=writes)
+    @router.put("/homes/{home}/thor", dependencies=[write, Depends(json_body)], responses=writes, response_model=M.HomeOut,
+                response_description="the home with the imported objects")
     def import_thor(body: ThorIn, home: str = HomeP) -> Response:
         """Import AI2-THOR objects into an existing, empty home (create it first with `POST /homes`)."""
         world.add_many(home, thor_specs(body.objects, world.ontology))
         return json_response(home_out(world, home))
 
-    @router.delete("/homes/{home}", status_code=204, dependencies=[write],
+    @router.delete("/homes/{home}", status_code=204, dependencies=[write], response_description="deleted; no body",
                    responses=error_responses(401, 403, 404, 405, 421, 422, 429, 503))
     def delete_home(home: str = HomeP) -> Response:
         """Delete a home and everything in it, its history included."""
