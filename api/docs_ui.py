@@ -14,9 +14,12 @@ BEARER = "bearer"
 _WRITES = {"put", "patch", "delete"}
 
 
+_POSTED_READS = ("/sparql", "/tasks/feasibility", "/tasks/simulate")  # a simulate with commit needs the write right
+
+
 def _is_write(method: str, path: str) -> bool:
-    """Whether an operation needs a token (POST /sparql is a query, a read)."""
-    return method in _WRITES or (method == "post" and not path.endswith("/sparql"))
+    """Whether an operation needs a token (a query or a plan sent by POST is a read)."""
+    return method in _WRITES or (method == "post" and not path.endswith(_POSTED_READS))
 
 
 def add_bearer_scheme(app: FastAPI) -> None:
