@@ -16,10 +16,12 @@ from starlette.routing import Route
 
 from semantic_twin import codec, sparql_guard
 from semantic_twin.errors import InvalidQueryError, TwinError
+from semantic_twin.objects import ID_PATTERN
 from semantic_twin.sparql_guard import QueryLimits
 from semantic_twin.world import World, with_prefixes
 
 from .auth import Auth, Principal
+from .models import UpdateOut
 from .errors import ApiError, error_response, error_responses, exception_response
 from .objects import json_response
 from .query_runner import QueryJob, QueryRunner
@@ -116,51 +118,77 @@ def install_sparql(app: FastAPI, world: World, runner: QueryRunner, auth: Auth, 
         return Response(body, media_type=ctype, headers={"Vary": "Accept"})
 
     query_codes = error_responses(400, 401, 403, 404, 405, 406, 408, 413, 415, 421, 429, 503)
-    results = {"description": "SELECT/ASK results or a CONSTRUCT/DESCRIBE graph, by Accept",
-               "content": {m: {"schema": {"type": "string"}} for m, _ in RESULT_TYPES + GRAPH_TYPES}}
+    results = {"description": "SELECT/ASK results or a CONSTRUCT/DESCRIBE graph, in the type `Accept` picks",
+               "content": {m: {"schema": {"type": "string", "description": f"the results as {m}"}}
+                           for m, _ in RESULT_TYPES + GRAPH_TYPES}}
+    query_text = {"type": "string", "description": "a SPARQL 1.1 query; unless it declares `:` itself, the prefixes "
+                                                   "`:` (household) and `rdfs:` are declared for it, and relative "
+                                                   "IRIs such as <cup> resolve in `home`"}
+    graphs = {"type": "array", "items": {"type": "string"}}
+    default_graphs = {**graphs, "description": "IRIs of the graphs whose union is the default graph "
+                                               "(SPARQL 1.1 Protocol); not with `home`"}
+    named_graphs = {**graphs, "description": "IRIs of the graphs GRAPH ?g may match (SPARQL 1.1 Protocol)"}
+    home_doc = {"name": "home", "in": "query", "required": False, "schema": {"type": "string", "pattern": ID_PATTERN},
+                "description": "the default graph is this home plus the ontology (default: every graph a token "
+                               "may read)"}
+    example_query = ("PREFIX : <https://w3id.org/semantic-twin/household#>\n"
+                     "PREFIX rdfs: <http://www.w3.org/2000/01/rdf-schema#>\n"
+                     "SELECT ?o ?cls WHERE { ?o a ?cls . ?cls rdfs:subClassOf* :Appliance } LIMIT 10")
+    # The query routes are documented with raw OpenAPI parameters: the plain Starlette route below answers
+    # them, so FastAPI never parses these (and must not document a validation answer that cannot occur).
+    get_doc = {"parameters": [
+        {"name": "query", "in": "query", "required": True, "schema": {"type": "string"}, "example": example_query,
+         "description": query_text["description"]},
+        {"name": "default-graph-uri", "in": "query", "required": False, "schema": graphs,
+         "description": default_graphs["description"]},
+        {"name": "named-graph-uri", "in": "query", "required": False, "schema": graphs,
+         "description": named_graphs["description"]},
+        home_doc]}
     query_doc = {
+        "parameters": [home_doc],
         "requestBody": {"required": True, "content": {
             FORM: {"schema": {"type": "object", "properties": {
-                "query": {"type": "string"},
-                "default-graph-uri": {"type": "array", "items": {"type": "string"}},
-                "named-graph-uri": {"type": "array", "items": {"type": "string"}}}, "required": ["query"]}},
-            "application/sparql-query": {"schema": {"type": "string"}},
+                "query": query_text, "default-graph-uri": default_graphs, "named-graph-uri": named_graphs},
+                "required": ["query"]}, "example": {"query": example_query}},
+            "application/sparql-query": {"schema": {"type": "string"}, "example": example_query},
         }},
         "responses": {"200": results},
     }
 
     # These documented routes are shadowed by the plain Starlette route below (the same handler); they
     # are here for the OpenAPI schema.
-    @router.get("/sparql", responses={**query_codes, 200: results}, response_class=Response)
-    async def sparql_get(request: Request,
-                         query: str = Query(..., description="SPARQL 1.1 query"),
-                         default_graph_uri: Optional[list[str]] = Query(None, alias="default-graph-uri"),
-                         named_graph_uri: Optional[list[str]] = Query(None, alias="named-graph-uri"),
-                         home: Optional[str] = Query(None, description="default graph = this home + the ontology")
-                         ) -> Response:
+    get_codes = {c: r for c, r in query_codes.items() if c != 415}  # a GET sends no body
+
+    @router.get("/sparql", responses={**get_codes, 200: results}, response_class=Response, openapi_extra=get_doc)
+    async def sparql_get(request: Request) -> Response:
         """SPARQL 1.1 query by GET. SELECT/ASK: JSON (default), XML, CSV, TSV; CONSTRUCT/DESCRIBE: Turtle
         (default), N-Triples, JSON-LD, RDF/XML, chosen by `Accept` (q-values honoured). Without `default-graph-uri` or
         `home` the default graph is the union of all graphs (a scoped token's: its homes and the ontology)."""
         return await run_query(request)
 
     @router.post("/sparql", responses=query_codes, response_class=Response, openapi_extra=query_doc)
-    async def sparql_post(request: Request,
-                          home: Optional[str] = Query(None, description="default graph = this home + the ontology")
-                          ) -> Response:
+    async def sparql_post(request: Request) -> Response:
         """SPARQL 1.1 query by POST (form-encoded `query=` or a raw `application/sparql-query` body)."""
         return await run_query(request)
 
+    example_update = ("PREFIX : <https://w3id.org/semantic-twin/household#>\n"
+                      "DELETE { ?cup :isFilled ?was } INSERT { ?cup :isFilled true }\n"
+                      "WHERE { BIND(<https://w3id.org/semantic-twin/home/paper_lab/cup> AS ?cup) "
+                      "?cup :isFilled ?was }")
+    update_text = {"type": "string", "description": "a SPARQL 1.1 update that changes only the home's graph"}
     update_doc = {
         "requestBody": {"required": True, "content": {
-            FORM: {"schema": {"type": "object", "properties": {"update": {"type": "string"}},
-                              "required": ["update"]}},
-            "application/sparql-update": {"schema": {"type": "string"}},
+            FORM: {"schema": {"type": "object", "properties": {
+                "update": update_text,
+                "home": {"type": "string", "description": "the home graph to change (instead of the query string)"}},
+                "required": ["update"]}, "example": {"update": example_update, "home": "paper_lab"}},
+            "application/sparql-update": {"schema": update_text, "example": example_update},
         }},
     }
     update_lock = asyncio.Lock()
 
     @router.post("/sparql/update", responses=error_responses(400, 401, 403, 404, 405, 408, 413, 415, 421, 422, 503),
-                 openapi_extra=update_doc)
+                 openapi_extra=update_doc, response_model=UpdateOut, response_description="the objects it changed")
     async def sparql_update(request: Request,
                             home: Optional[str] = Query(None, description=f"the home graph to change "
                                                                           f"(default {default_home})")) -> Response:

@@ -28,7 +28,7 @@ class TaskIn(BaseModel):
     """A task: an action on an object, optionally naming the appliance, receptacle, tool or liquid source."""
 
     model_config = ConfigDict(extra="forbid", json_schema_extra={"examples": [
-        {"action": "heat", "object": "cup"}, {"action": "place", "object": "apple", "receptacle": "plate"}]})
+        {"action": "heat", "object": "cup", "appliance": "microwave"}]})
 
     action: str = Field(max_length=64, description=f"one of {', '.join(ACTIONS)}")
     object: str = Field(pattern=ID_PATTERN, description="id of the object the action is on")

@@ -144,7 +144,10 @@ def test_every_operation_declares_its_answers(http: httpx.Client) -> None:
             if code[0] in "45" and _resolved(spec, content.get("application/json", {}).get("schema", {})) \
                     is not spec["components"]["schemas"]["ErrorOut"]:
                 problems.append(f"{method} {path} {code}: not the {{error, detail}} shape")
-        needed = {"413", "415", "422"} if "requestBody" in op else set()
+        content = op.get("requestBody", {}).get("content", {})
+        needed = {"413", "415"} if content else set()
+        if "application/json" in content:
+            needed.add("422")  # a JSON body that breaks its schema
         if op.get("security") == [{"bearer": []}]:
             needed |= {"401", "403"}
         if "requestBody" not in op and "415" in answers:
