@@ -20,6 +20,7 @@ from semantic_twin.objects import ID_PATTERN
 from semantic_twin.times import parse_time
 from semantic_twin.world import World
 
+from . import models as M
 from .auth import Auth
 from .errors import error_responses
 from .objects import home_check, json_response
@@ -37,14 +38,19 @@ def events_router(world: World, auth: Auth, *, default_home: str) -> APIRouter:
     """The event page / stream and the object history routes over `world`."""
     router = APIRouter(tags=["events"])
     read = Depends(home_check(auth, "read", default_home))
-    home_p = Path(..., pattern=ID_PATTERN, description="home id")
+    home_p = Path(..., pattern=ID_PATTERN, description="id of the home")
     reads = error_responses(400, 401, 403, 404, 421, 422, 429, 503)
 
     @router.get("/homes/{home}/events", dependencies=[read],
-                responses={200: {"content": {"text/event-stream": {}}}, **reads})
+                response_model=M.EventsPage, response_description="a page of events (JSON), or the live stream",
+                responses={200: {"content": {"text/event-stream": {"schema": {
+                    "type": "string", "description": "Server-Sent Events: `id: <seq>`, `event: change`, `data: "
+                                                     "<the event as JSON>`; a comment every 15 s keeps it open"}}}},
+                           **reads})
     async def events(request: Request, home: str = home_p,
-                     after: int = Query(0, ge=0, description="only events with a larger seq"),
-                     limit: int = Query(100, ge=1, le=MAX_PAGE, description="page size (JSON only)")) -> Response:
+                     after: int = Query(0, ge=0, description="only events with a larger seq (the stream: unless Last-Event-ID "
+                                                             "says where to resume)"),
+                     limit: int = Query(100, ge=1, le=MAX_PAGE, description="at most this many events (the JSON page only)")) -> Response:
         """Committed events of the home in seq order: a page (JSON) or a live stream (text/event-stream)."""
         if "text/event-stream" not in request.headers.get("accept", ""):
             page = await run_in_threadpool(world.events, home, after=after, limit=limit)
@@ -59,10 +65,13 @@ def events_router(world: World, auth: Auth, *, default_home: str) -> APIRouter:
         return StreamingResponse(_stream(request, sub, wake), media_type="text/event-stream",
                                  headers={"Cache-Control": "no-cache", "X-Accel-Buffering": "no"})
 
-    @router.get("/homes/{home}/objects/{oid}/history", dependencies=[read], responses=reads)
-    def history(home: str = home_p, oid: str = Path(..., pattern=ID_PATTERN),
-                t_from: str | None = Query(None, alias="from", description="RFC 3339 or epoch seconds"),
-                t_to: str | None = Query(None, alias="to", description="RFC 3339 or epoch seconds")) -> Response:
+    @router.get("/homes/{home}/objects/{oid}/history", dependencies=[read], responses=reads,
+                response_model=M.HistoryOut, response_description="the object's versions, oldest first")
+    def history(home: str = home_p, oid: str = Path(..., pattern=ID_PATTERN, description="id of the object (it may since have been removed)"),
+                t_from: str | None = Query(None, alias="from", description="versions from this time on: RFC 3339 or epoch "
+                                                                          "seconds (default: the first)"),
+                t_to: str | None = Query(None, alias="to", description="versions up to this time: RFC 3339 or epoch seconds "
+                                                                    "(default: now)")) -> Response:
         """Every recorded version of an object between two times (null: removed then)."""
         t0 = parse_time(t_from, "from") if t_from is not None else None
         t1 = parse_time(t_to, "to") if t_to is not None else None

@@ -8,6 +8,8 @@ from pydantic import BaseModel, ConfigDict, Field, StrictBool
 
 from semantic_twin.objects import MIN_SIZE_M
 
+from .robot_models import RobotStateOut
+
 StateValue = Union[StrictBool, float, str]
 
 
@@ -272,3 +274,40 @@ class UpdateOut(BaseModel):
 
     home: str = Field(description="id of the home graph the update changed")
     changed: list[str] = Field(description="ids of the objects it added, changed or removed")
+
+
+# --- events and history -----------------------------------------------------------------------
+class EventOut(BaseModel):
+    """One committed change of a home."""
+
+    seq: int = Field(description="the event's number in the home, increasing by one per commit")
+    time: float = Field(description="when it was committed, epoch seconds")
+    source: str = Field(description="who wrote it: rest, python, sparql, robot or task")
+    objects: dict[str, Optional[ObjectOut]] = Field(description="object id → the object after the change, "
+                                                                "null if removed")
+    robots: dict[str, RobotStateOut] = Field(description="robot id → its state after the change")
+
+
+class EventsPage(BaseModel):
+    """A page of a home's events in seq order."""
+
+    home: str = Field(description=_HOME)
+    events: list[EventOut] = Field(description="the events after `after`, at most `limit`")
+    last_seq: int = Field(description="the seq of the last event on the page (`after` if none): pass it as "
+                                      "`after` for the next page")
+
+
+class VersionOut(BaseModel):
+    """One recorded version of an object."""
+
+    time: float = Field(description="when it was committed, epoch seconds")
+    seq: int = Field(description="the event that wrote it")
+    object: Optional[ObjectOut] = Field(description="the object as it was then, null if removed")
+
+
+class HistoryOut(BaseModel):
+    """Every recorded version of an object in a time range."""
+
+    home: str = Field(description=_HOME)
+    object: str = Field(description="id of the object")
+    versions: list[VersionOut] = Field(description="its versions, oldest first")
