@@ -23,6 +23,7 @@ from .auth import Auth
 from .errors import error_body, error_responses, status_of
 from .limits import json_body
 from .objects import home_check, json_response
+from .robot_models import RobotStateOut
 STATE_SCHEMA: dict[str, Any] = {
     "type": "object", "additionalProperties": False,
     "properties": {
@@ -31,7 +32,10 @@ STATE_SCHEMA: dict[str, Any] = {
         "joints": {"type": "object", "additionalProperties": {"type": "number"},
                    "description": "URDF joint name → position (rad, or m for torso_lift_joint)"},
         "base": {"type": "object", "additionalProperties": False,
-                 "properties": {"x": {"type": "number"}, "y": {"type": "number"}, "yaw": {"type": "number"}}},
+                 "description": "the base pose in the home frame; coordinates not given are kept",
+                 "properties": {"x": {"type": "number", "description": "x of the base, m, home frame"},
+                                "y": {"type": "number", "description": "y of the base, m, home frame"},
+                                "yaw": {"type": "number", "description": "heading of the base about z, rad"}}},
     },
 }
 
@@ -40,10 +44,11 @@ def robots_router(world: World, auth: Auth, *, default_home: str) -> APIRouter:
     """The robot-state routes over `world`; the WebSocket handshake needs the write right like a PUT."""
     router = APIRouter(tags=["robots"])
     read, write = Depends(home_check(auth, "read", default_home)), Depends(home_check(auth, "write", default_home))
-    home_p = Path(..., pattern=ID_PATTERN, description="home id")
+    home_p = Path(..., pattern=ID_PATTERN, description="id of the home")
     robot_p = Path(..., pattern=ID_PATTERN, description="robot id (a Robot-class object of the home)")
 
-    @router.get("/homes/{home}/robots/{rid}/state", dependencies=[read],
+    @router.get("/homes/{home}/robots/{rid}/state", dependencies=[read], response_model=RobotStateOut,
+                response_description="the robot's state (now, or at `at`)",
                 responses=error_responses(400, 401, 403, 404, 421, 422, 429, 503))
     def get_state(home: str = home_p, rid: str = robot_p,
                   at: str | None = Query(None, description="RFC 3339 or epoch seconds: the state then")) -> Response:
@@ -51,8 +56,10 @@ def robots_router(world: World, auth: Auth, *, default_home: str) -> APIRouter:
         return json_response(world.robot_state(home, rid, at=parse_time(at, "at") if at is not None else None).as_dict())
 
     @router.put("/homes/{home}/robots/{rid}/state", dependencies=[write, Depends(json_body)],
+                response_model=RobotStateOut, response_description="the robot's state after the message",
                 responses=error_responses(400, 401, 403, 404, 413, 415, 421, 422, 429, 503),
-                openapi_extra={"requestBody": {"content": {"application/json": {"schema": STATE_SCHEMA}}}})
+                openapi_extra={"requestBody": {"content": {"application/json": {"schema": STATE_SCHEMA, "example": {
+                    "joints": {"torso_lift_joint": 0.2, "arm_1_joint": 0.5}, "base": {"x": 3.3, "y": -2.0}}}}}})
     def put_state(body: Any = Body(...), home: str = home_p, rid: str = robot_p) -> Response:
         """Set some of the robot's joints, its base pose and the time; geometry and the held object follow."""
         return json_response(world.set_robot_state(home, rid, body).as_dict())
