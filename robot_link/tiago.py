@@ -19,7 +19,7 @@ BASE_ANGULAR_RAD_S = 1.05
 
 # The arm's start posture: the planner's ready posture, clear of self-collision with the solid (convex-hull)
 # links; the model's all-zero posture puts the fingers into the torso. A copy of
-# kinematics.grasp.READY_CONFIGURATION, because the ROS nodes run under Debian's python3 without Pinocchio
+# kinematics.grasp_poses.READY_CONFIGURATION, because the ROS nodes run under Debian's python3 without Pinocchio
 # (tests/test_robot_sim.py holds the two equal).
 ARM_HOME: tuple[float, ...] = (0.86, 0.101, -3.142, 1.591, 0.936, -1.277, -1.104)
 
