@@ -19,7 +19,7 @@ from semantic_twin.sparql_guard import QueryLimits
 from semantic_twin.world import World
 
 from .auth import Auth, HostCheck, Principal
-from .docs_ui import add_bearer_scheme
+from .docs_ui import complete_openapi
 from .errors import install_error_handlers
 from .events import events_router
 from .homes import homes_router
@@ -71,7 +71,7 @@ def create_app(world: World, *, token: str | None, auth_reads: bool = False, que
             '`{"error", "detail"}`.'
         ),
     )
-    add_bearer_scheme(app)
+    complete_openapi(app)
     app.state.world = world
     app.state.default_home = default_home
     app.state.auth = auth

@@ -1,4 +1,5 @@
-"""The OpenAPI a person uses: a bearer security scheme (Swagger UI's Authorize button) and the docs pages' assets.
+"""The OpenAPI a person uses: a bearer security scheme (Swagger UI's Authorize button), the `{error, detail}`
+schema every error answer refers to, and the docs pages' assets.
 
 Swagger UI and ReDoc load their scripts from the `fastapi_offline` package, served by this app, so `/docs`
 and `/redoc` work without internet.
@@ -9,6 +10,9 @@ from __future__ import annotations
 from typing import Any
 
 from fastapi import FastAPI
+
+from .errors import ERROR_SCHEMA
+from .models import ErrorOut
 
 BEARER = "bearer"
 _WRITES = {"put", "patch", "delete"}
@@ -22,15 +26,18 @@ def _is_write(method: str, path: str) -> bool:
     return method in _WRITES or (method == "post" and not path.endswith(_POSTED_READS))
 
 
-def add_bearer_scheme(app: FastAPI) -> None:
-    """Declare the bearer token in the app's OpenAPI: writes require it, reads accept it (a scoped token)."""
+def complete_openapi(app: FastAPI) -> None:
+    """Declare in the app's OpenAPI the error schema and the bearer token: writes require it, reads accept it."""
     build = app.openapi
 
     def openapi() -> dict[str, Any]:
         if app.openapi_schema is not None:
             return app.openapi_schema
         schema = build()
-        schema.setdefault("components", {}).setdefault("securitySchemes", {})[BEARER] = {
+        components = schema.setdefault("components", {})
+        components.setdefault("schemas", {})[ERROR_SCHEMA] = ErrorOut.model_json_schema(
+            ref_template="#/components/schemas/{model}", mode="serialization")
+        components.setdefault("securitySchemes", {})[BEARER] = {
             "type": "http", "scheme": "bearer",
             "description": "the server's --token, or a scoped token from --tokens (docs/api.md, Auth)"}
         for path, ops in schema["paths"].items():
@@ -46,4 +53,4 @@ def add_bearer_scheme(app: FastAPI) -> None:
     app.openapi = openapi  # type: ignore[method-assign]
 
 
-__all__ = ["add_bearer_scheme"]
+__all__ = ["complete_openapi"]

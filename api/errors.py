@@ -133,12 +133,17 @@ _DESCRIPTIONS = {400: "malformed or refused input", 401: "missing or wrong beare
                  503: "time limit, busy or store down (see Retry-After)"}
 
 
+ERROR_SCHEMA = "ErrorOut"  # the OpenAPI component every error answer refers to (docs_ui declares it)
+
+
 def error_responses(*codes: int) -> dict[int | str, dict[str, object]]:
-    """OpenAPI `responses` entries for error codes, each with the `{"error", "detail"}` schema."""
-    from .models import ErrorOut
+    """OpenAPI `responses` entries for error codes, each referring to the `{"error", "detail"}` schema."""
+    # A reference rather than `"model": ErrorOut`: FastAPI builds a pydantic adapter for every route and code
+    # given a model (some 500 at start-up, most of create_app's time), all for the same schema.
+    return {code: {"description": _DESCRIPTIONS.get(code, "error"),
+                   "content": {"application/json": {"schema": {"$ref": f"#/components/schemas/{ERROR_SCHEMA}"}}}}
+            for code in codes}
 
-    return {code: {"model": ErrorOut, "description": _DESCRIPTIONS.get(code, "error")} for code in codes}
 
-
-__all__ = ["ApiError", "STATUS", "error_body", "error_bytes", "error_response", "error_responses", "exception_response",
-           "install_error_handlers", "status_of"]
+__all__ = ["ERROR_SCHEMA", "ApiError", "STATUS", "error_body", "error_bytes", "error_response", "error_responses",
+           "exception_response", "install_error_handlers", "status_of"]

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import threading
 import time
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from fastapi import APIRouter, Body, Depends, Path, Query, Request
 from fastapi.responses import Response
@@ -19,7 +19,6 @@ from semantic_twin.commands import CommandQueue, Sample
 from semantic_twin.errors import InvalidCommandError
 from semantic_twin.objects import ID_PATTERN
 from semantic_twin.jobs import JobBusyError, JobRunner, TaskRefusedError
-from semantic_twin.tasks import Planner
 from semantic_twin.world import World
 
 from .auth import Auth
@@ -28,6 +27,9 @@ from .limits import json_body
 from .objects import json_response
 from .robot_models import ClaimOut, CommandOut, CommandsOut, ConsistencyOut, JobOut
 from .tasks import TaskIn
+
+if TYPE_CHECKING:
+    from semantic_twin.tasks import Planner
 
 FEED_PERIOD_S = 0.01
 

@@ -6,21 +6,25 @@ runs under one lock because the kinematics model's scratch data is shared.
 
 from __future__ import annotations
 
+import functools
 import threading
-from typing import Any, Optional
+from typing import TYPE_CHECKING, Any, Optional
 
 from fastapi import APIRouter, Depends, Request
 from fastapi.responses import Response
 from pydantic import BaseModel, ConfigDict, Field
 
 from semantic_twin.objects import ID_PATTERN
-from semantic_twin.tasks import ACTIONS, Planner, PlanConflictError, TaskRequest, simulate
+from semantic_twin.tasks import ACTIONS, PlanConflictError, TaskRequest
 from semantic_twin.world import World
 
 from .auth import Auth
 from .errors import error_response, error_responses
 from .limits import json_body
 from .objects import json_response
+
+if TYPE_CHECKING:
+    from semantic_twin.tasks import Planner
 
 
 
@@ -117,8 +121,14 @@ def tasks_router(world: World, auth: Auth, *, default_home: str = "paper_lab",
     `"commit": true` writes, so it also needs the write right.
     """
     router = APIRouter(tags=["tasks"], dependencies=[Depends(json_body)])
-    planner = planner or Planner(world)
     lock = threading.Lock()
+
+    @functools.cache
+    def the_planner() -> Planner:
+        """`planner`, else one over `world`; made on the first plan, as it loads the kinematics (not at start-up)."""
+        from semantic_twin.tasks import Planner
+
+        return planner or Planner(world)
     errors = error_responses(400, 401, 403, 404, 405, 408, 409, 413, 415, 421, 422, 429, 503)
 
     @router.post("/tasks/feasibility", response_model=FeasibilityOut, responses=errors,
@@ -128,7 +138,7 @@ def tasks_router(world: World, auth: Auth, *, default_home: str = "paper_lab",
         auth.require(request, "read", body.home or default_home)
         req = body.request()
         with lock:
-            result = planner.evaluate(body.home or default_home, req, allow_base_motion=body.allow_base_motion)
+            result = the_planner().evaluate(body.home or default_home, req, allow_base_motion=body.allow_base_motion)
         return json_response(result.as_dict())
 
     @router.post("/tasks/simulate", response_model=SimulationOut, responses=errors,
@@ -139,7 +149,9 @@ def tasks_router(world: World, auth: Auth, *, default_home: str = "paper_lab",
         auth.require(request, "write" if body.commit else "read", home)
         req = body.request()
         with lock:
-            sim = simulate(world, home, req, planner=planner, allow_base_motion=body.allow_base_motion)
+            from semantic_twin.tasks import simulate
+
+            sim = simulate(world, home, req, planner=the_planner(), allow_base_motion=body.allow_base_motion)
             if body.commit and sim.applied:
                 try:
                     sim.commit()

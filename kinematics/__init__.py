@@ -4,28 +4,44 @@
     robot = kinematics.TiagoModel()
     result = kinematics.solve_ik(robot, target)          # target: base_T_tool, pin.SE3 or 4x4
     plan = kinematics.plan_grasp(robot, obj, base_pose, obstacles=[table])
+
+The names below are imported on first use: a user of one module (say `kinematics.grasp_poses`) does not
+pay for the others (the IK's numba start-up is most of the package's import time).
 """
 
-from kinematics.collision import CollisionScene, WorldObstacle
-from kinematics.collision_report import CollisionReport, Contact
-from kinematics.consistency import PAPER_DH, compare_dh, consistency_report, render_markdown
-from kinematics.errors import (InvalidArgumentError, InvalidConfigurationError, InvalidTargetError, KinematicsError,
-                               UnknownFrameError, UnknownJointError)
-from kinematics.base_pose import find_base_pose, search_base_pose
-from kinematics.grasp import GraspPlan, plan_grasp, plan_place
-from kinematics.grasp_poses import READY_CONFIGURATION, BasePose, GraspObject, Hold
-from kinematics.hand import HandPosture, close_to_contact
-from kinematics.ik import IKResult, solve_ik, solve_ik_batch
-from kinematics.phases import Segment
-from kinematics.receptacle import receptacle_walls
-from kinematics.robot import TiagoModel, world_T_base
-from kinematics.trajectory import Trajectory, quintic_trajectory
+from __future__ import annotations
 
-__all__ = [
-    "PAPER_DH", "READY_CONFIGURATION", "BasePose", "CollisionReport", "CollisionScene", "Contact", "GraspObject",
-    "GraspPlan", "HandPosture", "Hold", "IKResult", "InvalidArgumentError", "InvalidConfigurationError",
-    "InvalidTargetError", "KinematicsError", "Segment", "TiagoModel", "Trajectory", "UnknownFrameError",
-    "UnknownJointError", "WorldObstacle", "close_to_contact", "compare_dh", "consistency_report", "find_base_pose",
-    "plan_grasp", "plan_place", "quintic_trajectory", "receptacle_walls", "render_markdown", "search_base_pose",
-    "solve_ik", "solve_ik_batch", "world_T_base",
-]
+import importlib
+from typing import Any
+
+_EXPORTS = {
+    "CollisionScene": "collision", "WorldObstacle": "collision",
+    "CollisionReport": "collision_report", "Contact": "collision_report",
+    "PAPER_DH": "consistency", "compare_dh": "consistency", "consistency_report": "consistency",
+    "render_markdown": "consistency",
+    "InvalidArgumentError": "errors", "InvalidConfigurationError": "errors", "InvalidTargetError": "errors",
+    "KinematicsError": "errors", "UnknownFrameError": "errors", "UnknownJointError": "errors",
+    "find_base_pose": "base_pose", "search_base_pose": "base_pose",
+    "GraspPlan": "grasp", "plan_grasp": "grasp", "plan_place": "grasp",
+    "READY_CONFIGURATION": "grasp_poses", "BasePose": "grasp_poses", "GraspObject": "grasp_poses",
+    "Hold": "grasp_poses",
+    "HandPosture": "hand", "close_to_contact": "hand",
+    "IKResult": "ik", "solve_ik": "ik", "solve_ik_batch": "ik",
+    "Segment": "phases",
+    "receptacle_walls": "receptacle",
+    "TiagoModel": "robot", "world_T_base": "robot",
+    "Trajectory": "trajectory", "quintic_trajectory": "trajectory",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str) -> Any:
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module 'kinematics' has no attribute {name!r}")
+    return getattr(importlib.import_module(f".{module}", __name__), name)
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_EXPORTS))

@@ -10,16 +10,19 @@ import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from .commands import TERMINAL, Command, CommandQueue
 from .errors import TwinError, UnknownCommandError
 from .execution_report import consistency
-from .tasks import FeasibilityResult, Planner, Step, TaskRequest
+from .tasks import FeasibilityResult, Step, TaskRequest
 from .tasks.effects import apply_step
 from .world import World
+
+if TYPE_CHECKING:
+    from .tasks import Planner
 
 ARM_KNOT_STRIDE = 5  # every 5th 100 Hz sample of the quintic is a trajectory point (20 Hz knots)
 JOB_STATUSES = ("running", "done", "failed", "cancelled")
@@ -112,7 +115,7 @@ class JobRunner:
         if self._planner is None:
             from kinematics.robot import TiagoModel
 
-            from .tasks import Reach
+            from .tasks import Planner, Reach
 
             self._planner = Planner(self.world, reach=Reach(TiagoModel()))
         return self._planner

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import pinocchio as pin
 
-from kinematics.grasp import BasePose
+from kinematics.grasp_poses import BasePose
 
 from .errors import UnknownObjectError
 from .events import EventHub
