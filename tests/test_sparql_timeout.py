@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import socket
 import threading
 import time
 from collections.abc import Iterator
@@ -12,6 +13,7 @@ import pytest
 from api.app import create_app
 from api_fixtures import *  # noqa: F401,F403
 from api_fixtures import Api, UvicornThread, make_world
+from semantic_twin.sparql_guard import QueryLimits
 
 LIMIT_S = 1.0
 STREAMING = "SELECT * WHERE { ?a ?b ?c . ?d ?e ?f . ?g ?h ?i }"          # rows from the start, ~5e10 of them
@@ -100,9 +102,8 @@ def test_aggregate_query_answers_503_and_finishes_in_background(slow_api: Api) -
     _wait_idle(slow_api, 90.0)
 
 
-def test_abandoned_cap(slow_api: Api) -> None:
-    """With `max_abandoned` abandoned evaluations still running, new queries get 503 at once."""
-    runner = slow_api.app.state.query_runner
+def test_runaway_queries_answer_503_and_the_endpoint_recovers(slow_api: Api) -> None:
+    """Two runaway aggregates at once both get 503; once they end, queries are answered again."""
     results: list[int] = []
 
     def slow() -> None:
@@ -115,11 +116,48 @@ def test_abandoned_cap(slow_api: Api) -> None:
     for th in threads:
         th.join(30)
     assert results == [503, 503]
-    if runner.abandoned >= 2:
-        with slow_api.client() as c:
-            r = c.get("/sparql", params={"query": "ASK {}"})
-            assert r.status_code == 503 and "cancelled queries" in r.json()["detail"]
-            assert c.get("/objects/cup").status_code == 200  # REST is not affected
     _wait_idle(slow_api, 90.0)
     with slow_api.client() as c:
         assert c.get("/sparql", params={"query": "ASK {}"}).status_code == 200
+
+
+def test_abandoned_evaluations_are_capped(api_ontology) -> None:
+    """The in-memory store's bound: while `max_abandoned` evaluations it cannot stop still run, every new
+    query gets 503 at once (REST is unaffected); when they end, queries are answered again.
+
+    The evaluations are held deterministically: each waits on an allowed SERVICE endpoint that accepts
+    and never answers, until the test closes those connections.
+    """
+    hang = socket.socket()
+    hang.bind(("127.0.0.1", 0))
+    hang.listen(8)
+    hang.settimeout(30)  # accept() fails rather than hangs if no call arrives
+    endpoint = f"http://127.0.0.1:{hang.getsockname()[1]}/sparql"
+    world = make_world("embedded", api_ontology, None)  # type: ignore[arg-type]
+    app = create_app(world, token=None, query_timeout_s=LIMIT_S, max_abandoned_queries=2,
+                     query_limits=QueryLimits(service_allow=(endpoint,), service_read_timeout_s=120.0))
+    runner = app.state.query_runner
+    held: list[socket.socket] = []
+    try:
+        with UvicornThread(app) as server, httpx.Client(base_url=server.url, timeout=30) as c:
+            query = f"SELECT * WHERE {{ SERVICE <{endpoint}> {{ ?s ?p ?o }} }}"
+            for _ in range(2):
+                r = c.get("/sparql", params={"query": query})
+                assert r.status_code == 503 and "time limit" in r.json()["detail"], r.text
+                held.append(hang.accept()[0])  # the relay's call of this evaluation, held open
+            assert runner.abandoned == 2
+            r = c.get("/sparql", params={"query": "ASK {}"})
+            assert r.status_code == 503 and "cancelled queries" in r.json()["detail"], r.text
+            assert c.get("/objects/cup").status_code == 200
+            for s in held:
+                s.close()  # the endpoint goes away: the held evaluations fail and end
+            t = time.monotonic()
+            while runner.abandoned and time.monotonic() - t < 60:
+                time.sleep(0.05)
+            assert runner.abandoned == 0
+            assert c.get("/sparql", params={"query": "ASK {}"}).status_code == 200
+    finally:
+        for s in held:
+            s.close()
+        hang.close()
+        world.close()
