@@ -1,8 +1,8 @@
 """Fixtures for the API tests: a real uvicorn server on 127.0.0.1 over an embedded or a remote world.
 
 Import the fixtures into a test module with `from api_fixtures import *  # noqa: F401,F403`.
-The remote backend is an `oxigraph serve` process of its own (not conftest's shared one, which
-other tests clear with DROP ALL).
+The remote backend is an `oxigraph serve` process of its own (conftest's `api_oxigraph`, not its
+`oxigraph_server`, which other tests clear with DROP ALL).
 """
 
 from __future__ import annotations
@@ -76,14 +76,6 @@ def api_ontology(tmp_path_factory: pytest.TempPathFactory) -> Ontology:
     return Ontology.bundled(cache_dir=tmp_path_factory.mktemp("api-reasoning-cache"))
 
 
-@pytest.fixture(scope="session")
-def api_oxigraph(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
-    """An `oxigraph serve` of the API tests' own."""
-    proc, url = start_oxigraph(tmp_path_factory.mktemp("api-oxigraph"))
-    yield url
-    stop(proc)
-
-
 def make_world(backend: str, ontology: Ontology, request: pytest.FixtureRequest) -> World:
     if backend == "embedded":
         store: Any = EmbeddedStore(None)
@@ -105,5 +97,5 @@ def api(request: pytest.FixtureRequest, api_ontology: Ontology) -> Iterator[Api]
     world.close()
 
 
-__all__ = ["TOKEN", "AUTH", "Api", "UvicornThread", "api", "api_ontology", "api_oxigraph", "free_port",
+__all__ = ["TOKEN", "AUTH", "Api", "UvicornThread", "api", "api_ontology", "free_port",
            "make_world", "snapshot", "start_oxigraph", "stop", "wait_http"]

@@ -29,6 +29,18 @@ def oxigraph_server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
 
 
 @pytest.fixture(scope="session")
+def api_oxigraph(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
+    """The API tests' own `oxigraph serve` (api_fixtures' remote backend); yields its base URL.
+
+    Here, not in api_fixtures: each module that star-imports a fixture gets its own copy of it, and a
+    session fixture there started one server per module, all running until the session ended.
+    """
+    proc, url = start_oxigraph(tmp_path_factory.mktemp("api-oxigraph"))
+    yield url
+    stop(proc)
+
+
+@pytest.fixture(scope="session")
 def virtuoso_server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
     """A real Virtuoso 7 on 127.0.0.1; yields its HTTP base URL."""
     proc, url = start_virtuoso(tmp_path_factory.mktemp("virtuoso"))

@@ -79,7 +79,11 @@ def start_oxigraph(location: Path, extra: list[str] | None = None) -> tuple[subp
                              f"127.0.0.1:{port}", *(extra or [])],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     url = f"http://127.0.0.1:{port}"
-    wait_http(url + "/query?query=ASK%7B%7D", proc)
+    try:
+        wait_http(url + "/query?query=ASK%7B%7D", proc)
+    except RuntimeError:
+        stop(proc)  # one that never answered is not left running
+        raise
     return proc, url
 
 
