@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from collections.abc import Iterator
 
 import pytest
@@ -83,3 +84,13 @@ def lab(world: World) -> World:
 def pytest_addoption(parser: pytest.Parser) -> None:
     parser.addoption("--soak", action="store_true", default=False,
                      help="run the long variants of the stress tests (e.g. 30 SIGKILL rounds instead of 3)")
+
+
+def pytest_runtest_logfinish(nodeid: str, location: tuple) -> None:
+    """With ST_RSS_LOG=FILE, append each test's id and the test process's resident memory after it (finding leaks)."""
+    path = os.environ.get("ST_RSS_LOG")
+    if path:
+        with open("/proc/self/status") as f:
+            rss_kb = next(int(line.split()[1]) for line in f if line.startswith("VmRSS:"))
+        with open(path, "a") as out:
+            out.write(f"{rss_kb}\t{nodeid}\n")
