@@ -7,6 +7,7 @@ document; `ontology_graphs` the ontology's graphs in the store; `snapshot` pickl
 embedded store.
 """
 
-from .facade import PREFIXES, Listener, World, with_prefixes
+from .facade import Listener, World
+from .sparql_access import PREFIXES, with_prefixes
 
 __all__ = ["PREFIXES", "Listener", "World", "with_prefixes"]

@@ -6,45 +6,38 @@ import logging
 import threading
 import time
 import uuid
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
-import pyoxigraph as ox
 
 from .. import codec
-from ..codec import Fact, Room, Rooms, decode_home, home_iri, spec_to_object
-from ..errors import DuplicateHomeError, DuplicateObjectError, TwinError, UnknownHomeError, WriteConflictError
-from ..events import Event, event_quads, events_graph, read_counter
+from ..codec import Fact, Room, decode_home, home_iri, spec_to_object
+from ..errors import DuplicateObjectError, TwinError, UnknownHomeError, WriteConflictError
+from ..events import Event, event_quads, read_counter
 from ..history import thinnable
 from ..live import LiveHome
 from ..live_world import DEFAULT_ROBOT_HISTORY_HZ, LiveTwin, RobotKit
 from ..objects import Pose, Size, TwinObject, check_id
-from ..ontology import H, RDFS, Ontology
+from ..ontology import Ontology
 from ..robot_state import RobotState
-from ..store import EmbeddedStore, QueryResult, Revision, Store
+from ..store import EmbeddedStore, Revision, Store
 from ..store_url import open_store
 from ..thermal import thermal_check
 from . import questions, snapshot
-from .confined_update import confined_changes
-from .query_image import QueryImage, answers_from_copy
+from .query_image import QueryImage
 from .derivation import derive_all, derive_changes, restore_index
-from .image import HomeState, apply_to_image, fact_diff, home_ntriples
+from .homes import HomeCatalog
+from .sparql_access import SparqlAccess
+from .image import HomeState, apply_to_image, fact_diff
 from .ontology_graphs import sync_ontology
-from .scene import bundled_scene, read_scene
 
 _log = logging.getLogger(__name__)
-PREFIXES = f"PREFIX : <{H}>\nPREFIX rdfs: <{RDFS}>\n"
 
 Listener = Callable[[str, Mapping[str, TwinObject | None]], None]
 
 
-def with_prefixes(sparql: str) -> str:
-    """The query with the household prefixes declared, unless it declares `:` itself."""
-    return PREFIXES + sparql if "PREFIX :" not in sparql else sparql
-
-
-class World(LiveTwin):
+class World(HomeCatalog, SparqlAccess, LiveTwin):
     """A store of homes, each a named graph of objects whose types, relations and thermal links stay derived.
 
     Every committed change appends one event (`events`, `subscribe`) in the same transaction; robots
@@ -88,76 +81,6 @@ class World(LiveTwin):
         for state in list(self._homes.values()):
             snapshot.save(snapshot.path_of(self.store.snapshot_dir, state.id), state, self.ontology.content_hash)
         self.store.close()
-
-    # --- homes ---------------------------------------------------------------------------------
-    def homes(self) -> list[str]:
-        """Ids of every home in the store."""
-        rows = self.store.query(f"SELECT ?g WHERE {{ GRAPH ?g {{ ?g a <{H}Home> ; <{codec.REVISION}> ?r }} }}")
-        return sorted(r["g"].value[len(codec.HOME_NS):] for r in rows if r["g"].value.startswith(codec.HOME_NS))
-
-    def create_home(self, home: str, *, label: str | None = None, rooms: Iterable[Room] = ()) -> None:
-        """Create an empty home with its rooms."""
-        check_id(home, "home id")
-        self._write_new_home(home, label, Rooms({check_id(r.id, "room id"): r for r in rooms}), {}, {})
-
-    def load_scene(self, source: Path | bytes, *, home: str | None = None, fmt: ox.RdfFormat | None = None) -> str:
-        """Load a scene file (one home) into a new home graph; return the home id."""
-        home, triples, name = read_scene(source, home, fmt)
-        decoded = decode_home(home, triples, self.ontology, source=name)
-        self._write_new_home(home, decoded.label, decoded.rooms, decoded.objects, decoded.extras)
-        return home
-
-    def load_bundled_scene(self, name: str = "paper_lab") -> str:
-        """Load one of the scenes shipped with the package."""
-        return self.load_scene(bundled_scene(name), fmt=ox.RdfFormat.TURTLE)
-
-    def add_many(self, home: str, specs: Iterable[Mapping[str, Any]]) -> int:
-        """Add many objects to an empty home in one load (bulk import); return how many."""
-        state = self._home(home)
-        objects = {}
-        for spec in specs:
-            o = spec_to_object(dict(spec), self.ontology, state.rooms)
-            if o.id in objects or o.id in state.objects:
-                raise DuplicateObjectError(f"object {o.id!r} already exists in home {home!r}")
-            objects[o.id] = o
-        with self._lock, self.store.write_lock:
-            if state.objects:
-                raise TwinError("add_many loads into an empty home; use add() for a populated one")
-            self._write_new_home(home, state.label, state.rooms, objects, {}, replace=True)
-        return len(objects)
-
-    def drop_home(self, home: str) -> None:
-        """Delete a home and everything in it."""
-        with self._lock, self.store.write_lock:
-            self._home(home)
-            self.store.update(f"DROP GRAPH <{home_iri(home)}> ; DROP SILENT GRAPH <{events_graph(home)}>")
-            self._homes.pop(home, None)
-            if self._query_image is not None and self._query_image.home == home:
-                self._query_image = None
-            self._live.pop(home, None)
-
-    def _write_new_home(self, home: str, label: str | None, rooms: dict[str, Room],
-                        objects: dict[str, TwinObject], extras: dict[str, frozenset[Fact]],
-                        replace: bool = False) -> None:
-        with self._lock, self.store.write_lock:
-            if not replace and home in self.homes():
-                raise DuplicateHomeError(f"home {home!r} already exists")
-            state = HomeState(home, label, uuid.uuid4().hex, rooms if isinstance(rooms, Rooms) else Rooms(rooms),
-                              {}, dict(extras))
-            derive_all(self.ontology, state, objects)
-            g = home_iri(home)
-            # Leftovers of an interrupted load (no revision triple) are dropped first; the bulk
-            # loader is safe here because the home only counts as present once its revision lands.
-            self.store.update(f"DROP SILENT GRAPH <{g}>")
-            self.store.load("\n".join(home_ntriples(state)).encode(), ox.RdfFormat.N_TRIPLES, g, atomic=False)
-            # The revision triple is written last: a home without one is an interrupted load. The creation
-            # event (every object) goes in the same update, so a home never exists without its history.
-            created = Event(1, time.time(), "create", dict(state.objects))
-            _, ev_insert = event_quads(home, [created], None, (1, created.time), {}, {})
-            self.store.update(f"DROP SILENT GRAPH <{events_graph(home)}> ;\n"
-                              f'INSERT DATA {{ GRAPH <{g}> {{ <{g}> <{codec.REVISION}> "{state.revision}" }} {ev_insert} }}')
-            self._homes[home] = state
-            self._live[home] = LiveHome((1, created.time))
 
     # --- the image cache -----------------------------------------------------------------------
     def _home(self, home: str) -> HomeState:
@@ -388,41 +311,3 @@ class World(LiveTwin):
     def closed_openables(self, home: str) -> list[TwinObject]:
         """Openable objects that are closed."""
         return self.objects(home, affordance="Openable", state={"isOpen": False})
-
-    # --- SPARQL --------------------------------------------------------------------------------
-    def query(self, sparql: str, *, home: str | None = None, default_graph: list[str] | None = None,
-              named_graphs: list[str] | None = None) -> QueryResult:
-        """Run a SPARQL SELECT/ASK/CONSTRUCT/DESCRIBE; by default over the union of all graphs.
-
-        With `home`, the default graph is that home plus the ontology (asserted and inferred); on the
-        embedded store such a query without GRAPH or FROM runs on an in-memory copy (see `query_image`).
-        """
-        text = with_prefixes(sparql)
-        if home is not None:
-            st = self._home(home)
-            if self.store.generation is not None and default_graph is None and named_graphs is None \
-                    and answers_from_copy(text):
-                return self._copy_of(st).query(text)
-            default_graph = [home_iri(home), codec.ONTOLOGY_GRAPH, codec.INFERRED_GRAPH]
-        return self.store.query(text, default_graph=default_graph, named_graphs=named_graphs,
-                                union_default_graph=default_graph is None)
-
-    def _copy_of(self, st: HomeState) -> QueryImage:
-        with self._lock:
-            copy = self._query_image
-            if copy is None or copy.home != st.id or copy.revision != st.revision:
-                copy = self._query_image = QueryImage(st, self.ontology)
-            return copy
-
-    def sparql_update(self, sparql: str, *, home: str) -> list[str]:
-        """Apply a SPARQL update confined to one home graph, re-deriving what it changed; return changed ids.
-
-        Its concrete changes are found first (see `confined_update`) and validated; they are then written
-        back as one transaction with type closures, relations and thermal links re-derived.
-        """
-        with self._lock, self.store.write_lock:
-            st = self._home(home)
-            changed, extras = confined_changes(st, self.ontology, self.store, with_prefixes(sparql))
-            if changed:
-                self._apply(st, changed, extras, source="sparql")
-            return sorted(changed)
