@@ -2,9 +2,10 @@
 
 Every committed change appends one event in the same SPARQL update as the change itself (the world
 splices `event_quads` into its DELETE/INSERT). The graph `…/events/<home>` holds one resource per
-stored event (`<…/events/<home>/<seq>> twin:event "<json, zlib + base64>"`), the home's last sequence number and
-event time (`twin:lastEvent "<seq> <time>"`) and each robot's latest state (`twin:robotState`), so the
-log, the counter and the change can never disagree after a crash.
+stored event (`<…/events/<home>/<seq>> twin:event "<json, zlib + base64>"`), the home's sequence counter
+(`twin:lastEvent "<seq> <time>"`: the last stored seq, or above it the last seq reserved for live-only events,
+which are published without a write) and each robot's latest stored state (`twin:robotState`), so the log,
+the counter and the change can never disagree after a crash, and no seq is handed out twice.
 """
 
 from __future__ import annotations
@@ -110,7 +111,7 @@ def unpack(stored: str) -> str:
 
 
 def read_counter(values: Callable[[str, str, str], list[str]], home: str) -> tuple[int, float] | None:
-    """A home's (last seq, last event time) from the store (`Store.values`), None before its first event."""
+    """A home's (last seq stored or reserved, event time) from the store (`Store.values`), None before its first event."""
     g = events_graph(home)
     marks = [v.split() for v in values(g, LAST, g)]
     if not marks:

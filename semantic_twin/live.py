@@ -10,16 +10,17 @@ kept); opening the hand lets go where it is.
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import pinocchio as pin
 
 from kinematics.grasp import BasePose
 
 from .errors import UnknownObjectError
-from .events import EventHub
-from .history import History
+from .events import Event, EventHub
+from .history import History, thinnable
 from .objects import Pose, Size, TwinObject
 from .ontology import Ontology
 from .relations import NEAR_M, Box, SpatialIndex
@@ -28,6 +29,9 @@ from .robot_body import CLOSED_AT, RobotBody, grasp_point_in, hand_closure, obje
 from .robot_state import JointTable, RobotState, StateUpdate
 
 ROBOT_CLASS = "Robot"
+# Live-only events are not written one by one: their seqs are reserved in the store this many at a time
+# (one small write per block), so that after a kill the next seq is above every seq ever published.
+SEQ_BLOCK = 1000
 
 
 @dataclass
@@ -52,15 +56,64 @@ class Step:
 
 
 class LiveHome:
-    """Per home: the robots' live states, the event hub and the history (loaded on first use)."""
+    """Per home: the robots' live states, the event counter, the event hub and the history (loaded on first use)."""
 
-    def __init__(self, counter: tuple[int, float] | None = None,
+    def __init__(self, mark: tuple[int, float] | None = None,
                  stored_robots: Mapping[str, RobotState] | None = None) -> None:
         self.robots: dict[str, RobotLive] = {}
-        self.counter = counter  # (last seq, last event time) as stored; None before the first event
+        self.counter = mark  # (last seq, last event time) published; None before the first event
+        self.mark = mark  # the stored twin:lastEvent: (seq reserved up to, time)
         self.stored_robots: dict[str, RobotState] = dict(stored_robots or {})
         self.hub = EventHub()
         self.history: History | None = None  # built with the hub's log, on first use
+
+    def next_events(self, objects: Mapping[str, TwinObject], source: str, changes: Mapping[str, TwinObject | None],
+                    robots: Mapping[str, RobotState], sample: bool) -> tuple[list[Event], Event]:
+        """A write's event (live-only if a robot's unsampled motion) and every event its commit stores.
+
+        A home from before events records a `create` event of every object first. Event times never
+        decrease; a robot's messages carry its own clock."""
+        stored: list[Event] = []
+        if self.counter is None:
+            stored.append(Event(1, time.time(), "create", dict(objects)))
+        seq, last_time = self.counter or (stored[0].seq, stored[0].time)
+        t = max(last_time, *(r.time for r in robots.values())) if robots else max(last_time, time.time())
+        event = Event(seq + 1, t, source, changes, robots)
+        if source == "robot" and not sample and thinnable(event, {}):
+            return stored, replace(event, stored=False)
+        return [*stored, event], event
+
+    def mark_for(self, event: Event) -> tuple[int, float]:
+        """The stored counter after `event` (never below a reservation already made)."""
+        return max(event.seq, self.mark[0] if self.mark else 0), event.time
+
+    def committed(self, stored: list[Event], event: Event, mark: tuple[int, float]) -> None:
+        """Take in a committed write: counter, stored robot states, sample times; publish its events in seq order."""
+        self.counter, self.mark = (event.seq, event.time), mark
+        self.stored_robots.update(event.robots)
+        for rid, state in event.robots.items():
+            if event.stored and rid in self.robots:
+                self.robots[rid].last_sample = state.time
+        for e in stored:
+            self.hub.publish(e)
+            if self.history is not None:
+                self.history.add(e)
+        if not event.stored:
+            self.hub.publish(event)
+
+    def live_event(self, state: RobotState) -> tuple[Event, tuple[int, float] | None]:
+        """A live-only event of a robot's state, and the new stored mark if its seq needs a reservation first."""
+        seq, last_time = self.counter  # type: ignore[misc]  # a live-only event follows a stored one
+        event = Event(seq + 1, max(last_time, state.time), "robot", {}, {state.robot: state}, stored=False)
+        reserved = self.mark[0] if self.mark else 0
+        return event, ((event.seq + SEQ_BLOCK - 1, event.time) if event.seq > reserved else None)
+
+    def publish_live(self, event: Event, mark: tuple[int, float] | None) -> None:
+        """Publish a live-only event (after its reservation, if it needed one, was stored)."""
+        self.counter = (event.seq, event.time)
+        if mark is not None:
+            self.mark = mark
+        self.hub.publish(event)
 
     def state_of(self, rid: str) -> RobotState | None:
         """The robot's live state (None before its first message)."""

@@ -10,19 +10,19 @@ import json
 import math
 import threading
 import time as _time
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from functools import cached_property
 from typing import Any
 
 
 from .errors import InvalidTimeError, UnknownObjectError
-from .events import (EVENT, ROBOT_STATE, Event, Subscription, decode_stored, event_iri, events_graph, pack,
-                     read_counter)
+from .events import (EVENT, ROBOT_STATE, Event, Subscription, decode_stored, event_iri, event_quads, events_graph,
+                     pack, read_counter)
 from .history import History, compact
 from .live import LiveHome, check_robot, flips, initial_state, resume, step
 from .objects import TwinObject
-from .robot_state import JointTable, RobotState, parse_message
+from .robot_state import JointTable, RobotState, StateUpdate, parse_message
 
 DEFAULT_ROBOT_HISTORY_HZ = 10.0
 # A sample is due a little before a full period has passed, so a source at exactly the history rate
@@ -109,31 +109,52 @@ class LiveTwin:
         frame, let go when the hand opens) and the relations around them are updated and committed with
         the event in one transaction. A message is a stored history sample if it changes what the robot
         holds or anything beyond the robot and what it holds, or comes 1/robot_history_hz after the last
-        sample; the others update the live twin and the stream but not the history.
+        sample; the others update the live twin and the stream but not the history, and one that changes
+        no object (only joints and time) is not written to the store at all.
         """
+        return self.set_robot_states(home, robot, [message])[-1]
+
+    def set_robot_states(self, home: str, robot: str, messages: Sequence[Mapping[str, Any]]) -> list[RobotState]:
+        """Apply state messages in order, as `set_robot_state` does each (a batch: one lock, one robot lookup).
+
+        Every message is validated first: a bad one refuses the batch and changes nothing."""
         kit = self._kit
-        update = parse_message(message, kit.table)
+        updates = [parse_message(m, kit.table) for m in messages]
         with self._lock, self.store.write_lock:
-            st = self._home(home)
-            live = self._live_home(st)
-            obj = check_robot(self.ontology, st.objects, home, robot)
-            current = live.state_of(robot) or initial_state(obj, kit.table)
-            s = step(self.ontology, st.objects, st.index, live, st.parts, kit.body, obj, current, update, _time.time())
-            undo = live.install(s, st.parts)
-            try:
-                targets = {oid: st.objects[oid] for oid in flips(robot, s.touched, st.objects, st.index, st.parts,
-                                                                 s.state.held)}
-                if targets:
-                    targets[robot] = obj
-                targets.update(s.targets)
-                hz = self.robot_history_hz
-                last = undo[0].last_sample if undo[0] is not None else -math.inf
-                due = s.state.held != current.held or hz <= 0 or s.state.time - last >= SAMPLE_SLACK / hz
+            check_robot(self.ontology, self._home(home).objects, home, robot)
+            return [self._state_step(home, robot, u) for u in updates]
+
+    def _state_step(self, home: str, robot: str, update: StateUpdate) -> RobotState:
+        """One validated message: step the robot, then publish it live-only or commit it with its changes."""
+        st = self._home(home)
+        live = self._live_home(st)
+        kit, obj = self._kit, st.objects[robot]
+        current = live.state_of(robot) or initial_state(obj, kit.table)
+        s = step(self.ontology, st.objects, st.index, live, st.parts, kit.body, obj, current, update, _time.time())
+        undo = live.install(s, st.parts)
+        try:
+            targets = {oid: st.objects[oid] for oid in flips(robot, s.touched, st.objects, st.index, st.parts,
+                                                             s.state.held)}
+            if targets:
+                targets[robot] = obj
+            targets.update(s.targets)
+            hz = self.robot_history_hz
+            last = undo[0].last_sample if undo[0] is not None else -math.inf
+            due = s.state.held != current.held or hz <= 0 or s.state.time - last >= SAMPLE_SLACK / hz
+            # Live only when nothing stored would change and this process is the store's only writer.
+            if not (due or targets) and live.counter is not None and self.store.generation is not None:
+                event, mark = live.live_event(s.state)
+                if mark is not None:
+                    d, i = event_quads(st.id, [], live.mark, mark, {}, {})
+                    self.store.update(f"DELETE DATA {{ {d} }} ;\nINSERT DATA {{ {i} }}")
+                    st.seen_generation = self.store.generation  # the home graph did not change
+                live.publish_live(event, mark)
+            else:
                 self._apply(st, targets, source="robot", robots={robot: s.state}, sample=due)
-            except BaseException:
-                live.restore(robot, undo, st.parts)
-                raise
-            return s.state
+        except BaseException:
+            live.restore(robot, undo, st.parts)
+            raise
+        return s.state
 
     def robot_state(self, home: str, robot: str, *, at: float | None = None) -> RobotState:
         """A robot's joints, base pose, time and held object: now, or as recorded at time `at` (epoch s)."""

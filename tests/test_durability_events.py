@@ -55,9 +55,10 @@ def test_acknowledged_events_survive_sigkill_and_telemetry_loses_at_most_one_int
     for i, seq in objects:  # none lost: every acknowledged move is there, with what it wrote
         assert by_seq[seq].source == "python"
         assert by_seq[seq].objects["apple"].pose.x == 2.9 + 0.0001 * i
-    # Telemetry: the live state kept every acknowledged message; the history lags it by under one interval.
+    # Telemetry: messages between history samples are live only (not written), so the robot's state and its
+    # history lag the last acknowledged message by at most one history interval.
     state = world.robot_state("paper_lab", "tiago")
-    assert state.time >= last_robot
+    assert last_robot - state.time <= 1.0 / HZ
     samples = [e.time for e in events if e.source == "robot"]
     assert last_robot - samples[-1] <= 1.0 / HZ
     assert all(b - a <= 1.0 / HZ + 1e-9 for a, b in zip(samples, samples[1:]))  # at least HZ throughout

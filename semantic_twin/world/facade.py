@@ -16,7 +16,6 @@ from .. import codec
 from ..codec import Fact, Room, Rooms, decode_home, home_iri, spec_to_object
 from ..errors import DuplicateHomeError, DuplicateObjectError, TwinError, UnknownHomeError, WriteConflictError
 from ..events import Event, event_quads, events_graph, read_counter
-from ..history import thinnable
 from ..live import LiveHome
 from ..live_world import DEFAULT_ROBOT_HISTORY_HZ, LiveTwin, RobotKit
 from ..objects import Pose, Size, TwinObject, check_id
@@ -209,19 +208,10 @@ class World(LiveTwin):
         robots = dict(robots or {})
         live = self._live_home(st)
         if self.store.generation is None:
-            live.counter = read_counter(self.store.values, st.id)  # another process may have written
-        stored: list[Event] = []
-        if live.counter is None:  # a home from before events: its first write records it whole first
-            stored.append(Event(1, time.time(), "create", dict(st.objects)))
-        seq, last_time = live.counter or (stored[0].seq, stored[0].time)
-        # Event times never decrease; a robot's messages carry its own clock.
-        t = max(last_time, *(r.time for r in robots.values())) if robots else max(last_time, time.time())
-        event = Event(seq + 1, t, source, changes, robots)
-        if source != "robot" or sample or not thinnable(event, {}):
-            stored.append(event)
-        else:
-            event = Event(event.seq, t, source, changes, robots, stored=False)
-        beside = event_quads(st.id, stored, live.counter, (event.seq, t), robots,
+            live.counter = live.mark = read_counter(self.store.values, st.id)  # another process may have written
+        stored, event = live.next_events(st.objects, source, changes, robots, sample)
+        mark = live.mark_for(event)
+        beside = event_quads(st.id, stored, live.mark, mark, robots,
                              {rid: live.stored_robots[rid] for rid in robots if rid in live.stored_robots})
         try:
             current = self.store.commit(g, revision, deletes, inserts, beside)
@@ -240,17 +230,7 @@ class World(LiveTwin):
                 self._query_image = None
         apply_to_image(st, changes, new_extras, revision.new)
         st.seen_generation = self.store.generation
-        live.counter = (event.seq, t)
-        live.stored_robots.update(robots)
-        for rid, state in robots.items():
-            if event.stored and rid in live.robots:
-                live.robots[rid].last_sample = state.time
-        for e in stored:  # published under the world's lock: subscribers see seq order
-            live.hub.publish(e)
-            if live.history is not None:
-                live.history.add(e)
-        if not event.stored:
-            live.hub.publish(event)
+        live.committed(stored, event, mark)  # published under the world's lock: subscribers see seq order
         for listener in list(self._listeners):
             try:
                 listener(st.id, changes)
