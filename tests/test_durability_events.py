@@ -66,3 +66,33 @@ def test_acknowledged_events_survive_sigkill_and_telemetry_loses_at_most_one_int
     world.move("paper_lab", "apple", {"x": 2.8, "y": -3.3, "z": 0.75})
     assert world.events("paper_lab")[-1].seq > max(seqs)
     world.close()
+
+
+LIVE_ONLY_CHILD = textwrap.dedent("""
+    import sys, time
+    from pathlib import Path
+    from semantic_twin.world import World
+    world = World.open(Path(sys.argv[1]), robot_history_hz=10.0)
+    world.load_bundled_scene("paper_lab")
+    sub = world.subscribe("paper_lab")  # every event published, live-only ones too
+    t0 = time.time()
+    for i in range(25):  # 100 Hz of telemetry: the last messages come between two 10 Hz history samples
+        world.set_robot_state("paper_lab", "tiago", {"time": t0 + 0.01 * i, "joints": {"head_1_joint": 0.01 * i}})
+    events = sub.drain()
+    print(max(e.seq for e in events), events[-1].stored, flush=True)
+    time.sleep(600)
+""")
+
+
+def test_a_kill_never_reuses_the_seq_of_a_live_only_event(tmp_path: Path) -> None:
+    proc = subprocess.Popen([sys.executable, "-c", LIVE_ONLY_CHILD, str(tmp_path)], stdout=subprocess.PIPE, text=True)
+    assert proc.stdout is not None
+    published, last_stored = proc.stdout.readline().split()
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    world = World.open(tmp_path)
+    assert last_stored == "False"  # the last event was live-only: published, never written
+    assert world.events("paper_lab")[-1].seq < int(published)
+    world.move("paper_lab", "apple", {"x": 2.8, "y": -3.3, "z": 0.75})
+    assert world.events("paper_lab")[-1].seq > int(published)
+    world.close()
