@@ -1,8 +1,9 @@
 """Robot state endpoints: `GET`/`PUT /homes/{home}/robots/{id}/state` and the telemetry WebSocket `…/state/ws`.
 
 A state message is `{"time", "joints": {name: value}, "base": {"x", "y", "yaw"}}`, every field
-optional. Bad messages answer 422 naming the joint and its limit; on the WebSocket they are answered
-with one `{"error", "detail"}` message and the stream goes on.
+optional. Bad messages answer 422 naming the joint and its limit. On the WebSocket a frame is one message
+or an array of them (a batch: one lock, sampled ones committed as usual); every frame is answered, with
+`{"applied": n, "time"}` or `{"error", "detail", "status"}`, and the stream goes on.
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ from fastapi import APIRouter, Body, Depends, Path, Query, WebSocket, WebSocketD
 from fastapi.responses import Response
 from starlette.concurrency import run_in_threadpool
 
-from semantic_twin.errors import TwinError
+from semantic_twin.errors import InvalidRobotStateError, TwinError
 from semantic_twin.objects import ID_PATTERN
 from semantic_twin.times import parse_time
 from semantic_twin.world import World
@@ -23,6 +24,7 @@ from .auth import Auth
 from .errors import error_body, error_responses, status_of
 from .limits import json_body
 from .objects import home_check, json_response
+MAX_BATCH = 1000  # state messages in one WebSocket frame (10 s of 100 Hz telemetry)
 STATE_SCHEMA: dict[str, Any] = {
     "type": "object", "additionalProperties": False,
     "properties": {
@@ -59,14 +61,15 @@ def robots_router(world: World, auth: Auth, *, default_home: str) -> APIRouter:
 
     @router.websocket("/homes/{home}/robots/{rid}/state/ws")
     async def state_ws(websocket: WebSocket, home: str, rid: str) -> None:
-        """A stream of state messages (telemetry); only refusals are answered."""
+        """A stream of state messages (telemetry): each frame one message or an array of up to MAX_BATCH
+        (applied in order, refused whole), each answered with `{"applied", "time"}` or `{"error", "detail", "status"}`."""
         try:
             auth.require(websocket, "write", home)  # type: ignore[arg-type]  # headers are all it reads
             await run_in_threadpool(world.robot_state, home, rid)
         except Exception as exc:  # noqa: BLE001 - the handshake is refused with the reason
             await websocket.accept()
             err = error_body(getattr(exc, "error", type(exc).__name__), str(getattr(exc, "detail", exc)))
-            await websocket.send_text(json.dumps(err))
+            await websocket.send_text(json.dumps({**err, "status": getattr(exc, "status", status_of(exc))}))
             await websocket.close(code=1008)
             return
         await websocket.accept()
@@ -74,14 +77,20 @@ def robots_router(world: World, auth: Auth, *, default_home: str) -> APIRouter:
             while True:
                 text = await websocket.receive_text()
                 try:
-                    message = json.loads(text)
-                    await run_in_threadpool(world.set_robot_state, home, rid, message)
+                    body = json.loads(text)
+                    messages = body if isinstance(body, list) else [body]
+                    if len(messages) > MAX_BATCH:
+                        raise InvalidRobotStateError(f"a frame holds at most {MAX_BATCH} state messages, "
+                                                     f"not {len(messages)}")
+                    states = await run_in_threadpool(world.set_robot_states, home, rid, messages)
+                    reply: dict[str, Any] = {"applied": len(states), "time": states[-1].time if states else None}
                 except ValueError as exc:
-                    await websocket.send_text(json.dumps(error_body("InvalidJSON", str(exc))))
+                    reply = {**error_body("InvalidJSON", str(exc)), "status": 400}
                 except TwinError as exc:
                     if status_of(exc) >= 500:
                         raise
-                    await websocket.send_text(json.dumps(error_body(type(exc).__name__, str(exc))))
+                    reply = {**error_body(type(exc).__name__, str(exc)), "status": status_of(exc)}
+                await websocket.send_text(json.dumps(reply))
         except WebSocketDisconnect:
             return
 

@@ -6,8 +6,8 @@
          robot state event, receipt time − the state's ROS stamp (publish → visible in the twin), and the
          CPU time of the bridge and the twin processes over the window (/proc/<pid>/stat)
   replay a 60 s, 100 Hz bag of the simulated robot (ROS 1 .bag written with rosbags) replayed with
-         --max-rate into the twin (PUT per state, as `semantic-twin replay-bag` does): every state, and
-         at the twin's history rate (--hz 10: the twin stores 10 samples/s of a robot's state anyway)
+         --max-rate into the twin (over the state WebSocket in batches, as `semantic-twin replay-bag`
+         does): every state, and at the twin's history rate (--hz 10: the twin stores 10 samples/s of a robot's state anyway)
 
 Every process binds 127.0.0.1. Targets: p99 ≤ 20 ms, bridge + twin CPU ≤ 30 % of one core, replay ≥ 20×.
 
@@ -35,12 +35,12 @@ sys.path.insert(0, str(ROOT))
 sys.path.append(str(ROOT / "bench"))  # after ROOT: this script shares its name with the robot_link package
 
 from processes import wait_up  # noqa: E402
-from robot_link.bag import replay  # noqa: E402
+from robot_link.bag import replay_to  # noqa: E402
 from robot_link.launch import node_command, ros_env, ros_missing  # noqa: E402
 from robot_link.record import record  # noqa: E402
 from robot_link.sim import Pose2D, SimTiago  # noqa: E402
 from robot_link.tiago import ARM_JOINTS, tiago_urdf, urdf_limits  # noqa: E402
-from robot_link.twin import TwinLink, partial  # noqa: E402
+from robot_link.twin import TwinLink  # noqa: E402
 
 TOKEN = "bench-token"
 HOME = "paper_lab"
@@ -176,7 +176,7 @@ def bench_replay(tmp: Path, bag_s: float) -> dict[str, Any]:
         twin, port = start_twin(sub)
         try:
             link = TwinLink(f"http://127.0.0.1:{port}", TOKEN, HOME, "tiago")
-            stats = replay(bag, partial(link.put_state), rate=None, max_hz=hz)
+            stats = replay_to(link, bag, rate=None, max_hz=hz)
         finally:
             end(twin)
         out[name] = {"states": stats.states, "wall_s": stats.wall_s, "speedup": stats.speedup}

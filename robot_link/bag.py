@@ -8,14 +8,18 @@ import logging
 import sys
 import time
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
 from .state import RobotState
 from .tiago import Topics
+from .twin import TwinLink, partial
 
 log = logging.getLogger("robot_link.bag")
+# As fast as possible, states go BATCH to a WebSocket frame, two frames in flight: the twin applies one
+# batch while the next is read from the bag (one frame per state costs the twin a round trip each).
+BATCH = 100
 
 
 class BagError(ValueError):
@@ -108,9 +112,32 @@ def replay(path: Path, send: Callable[[dict[str, Any]], None], *, topics: Topics
     return ReplayStats(n_msgs, n_states, (first or 0) * 1e-9, last * 1e-9, time.perf_counter() - wall0)
 
 
+def replay_to(twin: TwinLink, path: Path, *, topics: Topics = Topics(), rate: float | None = 1.0,
+              max_hz: float | None = None) -> ReplayStats:
+    """`replay` into the twin over the robot's state WebSocket, only what changed in each state (with rate
+    None in batches of BATCH); the wall time includes the twin's answer to the last state."""
+    stream = twin.stream(window=2 if rate is None else 1)
+    size = BATCH if rate is None else 1
+    batch: list[dict[str, Any]] = []
+
+    def put(state: dict[str, Any]) -> None:
+        batch.append(state)
+        if len(batch) >= size:
+            stream.send(batch)
+            batch.clear()
+    wall0 = time.perf_counter()
+    try:
+        stats = replay(path, partial(put), topics=topics, rate=rate, max_hz=max_hz)
+        if batch:
+            stream.send(batch)
+        stream.flush()
+    finally:
+        stream.close()
+    return replace(stats, wall_s=time.perf_counter() - wall0)
+
+
 def main(argv: list[str] | None = None) -> int:
     from .ros1.args import topic_args, topics_from
-    from .twin import TwinLink, partial
 
     parser = argparse.ArgumentParser(prog="semantic-twin replay-bag", description=__doc__)
     parser.add_argument("file", type=Path, help="a ROS 1 .bag, a ROS 2 .mcap / .db3, or a ROS 2 bag directory")
@@ -128,8 +155,8 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO, format="%(asctime)s replay-bag %(levelname)s %(message)s")
     twin = TwinLink(args.twin, args.token, args.home, args.robot)
     try:
-        stats = replay(args.file, partial(twin.put_state), topics=topics_from(args), rate=None if args.max_rate else args.rate,
-                       max_hz=args.hz)
+        stats = replay_to(twin, args.file, topics=topics_from(args), rate=None if args.max_rate else args.rate,
+                          max_hz=args.hz)
     except BagError as exc:
         print(f"semantic-twin replay-bag: {exc}", file=sys.stderr)
         return 2

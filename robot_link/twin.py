@@ -1,5 +1,6 @@
-"""The twin as the robot link sees it, over HTTP with the standard library: put the robot's state, claim
-commands, report on them. One keep-alive connection; a dropped one is reopened on the next call."""
+"""The twin as the robot link sees it, with the standard library: the robot's state streamed over one
+WebSocket (`StateStream`), commands claimed and reported over one keep-alive HTTP connection; a dropped
+connection is reopened on the next call."""
 
 from __future__ import annotations
 
@@ -10,6 +11,8 @@ import threading
 import time
 import urllib.parse
 from typing import Any, Callable
+
+from .ws import WebSocket, WebSocketClosed
 
 log = logging.getLogger("robot_link.twin")
 
@@ -85,6 +88,10 @@ class TwinLink:
         """PUT the robot's state (the live-twin contract)."""
         self._request("PUT", "/state", state)
 
+    def stream(self, window: int = 1) -> StateStream:
+        """The robot's state WebSocket, with up to `window` frames in flight (see `StateStream`)."""
+        return StateStream(self, window)
+
     def claim(self, wait_s: float = 0.5) -> dict[str, Any]:
         """`{"commands": [queued ones, now marked sent], "active": [ids of every sent, unfinished one]}`
         (waits up to wait_s for a command to arrive)."""
@@ -100,6 +107,59 @@ class TwinLink:
             if self._conn is not None:
                 self._conn.close()
                 self._conn = None
+
+
+class StateStream:
+    """The robot's state over one WebSocket (`…/state/ws`): each frame a state or a batch of them, each answered.
+
+    Up to `window` frames are in flight before a send waits for the oldest answer (1: each send waits
+    for its own). A refusal raises TwinRefused; a lost connection raises TwinUnavailable, and the next
+    send opens a new one."""
+
+    def __init__(self, link: TwinLink, window: int = 1) -> None:
+        self.link, self.window = link, window
+        self._ws: WebSocket | None = None
+        self._unanswered = 0
+
+    def send(self, states: list[dict[str, Any]]) -> None:
+        """Send states in one frame (a list of one is sent as the message itself)."""
+        self._exchange(json.dumps(states[0] if len(states) == 1 else states, separators=(",", ":")), self.window)
+
+    def send_one(self, state: dict[str, Any]) -> None:
+        """Send one state."""
+        self.send([state])
+
+    def flush(self) -> None:
+        """Wait for the answer to every frame sent."""
+        self._exchange(None, 1)
+
+    def _exchange(self, text: str | None, window: int) -> None:
+        """Send a frame (if any), then read answers until fewer than `window` are outstanding."""
+        link = self.link
+        try:
+            if self._ws is None:
+                self._ws = WebSocket(link.host, link.port, link.prefix + "/state/ws", link.headers, link.timeout_s)
+                self._unanswered = 0
+            if text is not None:
+                self._ws.send_text(text)
+                self._unanswered += 1
+            while self._unanswered >= window:
+                self._unanswered -= 1
+                answer = json.loads(self._ws.recv_text(link.timeout_s))
+                if "error" in answer:  # a refused handshake ends the connection: always start a new one
+                    self.close()
+                    link._mark(True)
+                    raise TwinRefused(int(answer.get("status", 422)), json.dumps(answer))
+        except (OSError, WebSocketClosed, ValueError) as exc:
+            self.close()
+            link._mark(False, exc)
+            raise TwinUnavailable(f"twin at {link.host}:{link.port}: {exc}") from exc
+        link._mark(True)
+
+    def close(self) -> None:
+        if self._ws is not None:
+            self._ws.close()
+            self._ws = None
 
 
 class StateDelta:

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import json
 import time
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterator, Mapping, Sequence
 from typing import Any
 from urllib.parse import quote
 
@@ -285,7 +285,7 @@ class TwinClient:
         return RobotState.from_dict(self._get(f"/homes/{self._h(home)}/robots/{quote(robot, safe='')}/state", at=at))
 
     def state_stream(self, home: str | None, robot: str) -> StateStream:
-        """A WebSocket for telemetry: `send(message)` many times, `refusals()` for the ones the twin refused."""
+        """A WebSocket for telemetry: `send(message or batch)` many times, `refusals()` for the ones the twin refused."""
         url = self.url.replace("http", "ws", 1) + f"/homes/{self._h(home)}/robots/{quote(robot, safe='')}/state/ws"
         return StateStream(url, self._http.headers.get("authorization"))
 
@@ -378,22 +378,35 @@ class StateStream:
             self._ws = self._connection.__enter__()
         except OSError as exc:
             raise E.StoreError(f"{url}: {exc}") from exc
+        self._unanswered = 0
+        self._refused: list[dict[str, str]] = []
 
-    def send(self, message: Mapping[str, Any]) -> None:
-        """Send one state message `{"time", "joints", "base"}` (any subset)."""
-        self._ws.send(json.dumps(dict(message), allow_nan=True))
+    def send(self, message: Mapping[str, Any] | Sequence[Mapping[str, Any]]) -> None:
+        """Send one state message `{"time", "joints", "base"}` (any subset), or a list of them (one batch)."""
+        body = dict(message) if isinstance(message, Mapping) else [dict(m) for m in message]
+        self._ws.send(json.dumps(body, allow_nan=True))
+        self._unanswered += 1
+        self._read_answers(0.0)  # take in the answers already there: the twin answers every frame
 
-    def refusals(self, timeout: float = 0.0) -> list[dict[str, str]]:
-        """The `{"error", "detail"}` answers received so far (waiting up to `timeout` for the first)."""
+    def _read_answers(self, timeout: float, wait_one: bool = False) -> None:
+        """Take in answers until every frame sent has one (`wait_one`: and at least one, e.g. a refused handshake)."""
         from websockets.exceptions import ConnectionClosed
 
-        out = []
         try:
-            while True:
-                out.append(json.loads(self._ws.recv(timeout=timeout)))
-                timeout = 0.0
+            while self._unanswered or wait_one:
+                answer = json.loads(self._ws.recv(timeout=timeout))
+                self._unanswered, wait_one = max(0, self._unanswered - 1), False
+                if "error" in answer:
+                    self._refused.append({"error": answer["error"], "detail": answer["detail"]})
         except (TimeoutError, ConnectionClosed):
-            return out
+            return
+
+    def refusals(self, timeout: float = 0.0) -> list[dict[str, str]]:
+        """The `{"error", "detail"}` answers received so far, waiting up to `timeout` for every frame's answer
+        (or, before any frame was sent, for a refusal of the connection itself)."""
+        self._read_answers(timeout, wait_one=not self._unanswered)
+        out, self._refused = self._refused, []
+        return out
 
     def close(self) -> None:
         self._connection.__exit__(None, None, None)

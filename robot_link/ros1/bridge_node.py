@@ -37,7 +37,7 @@ class Bridge:
         self.twin, self.topics = twin, topics
         self.state = RobotState(topics)
         self.lock = threading.Lock()
-        self.sender = StateSender(partial(twin.another().put_state))
+        self.sender = StateSender(partial(twin.another().stream().send_one))
         self.in_flight: set[str] = set()
         types = {topics.joint_states: JointState, topics.odom: Odometry, topics.amcl_pose: PoseWithCovarianceStamped,
                  topics.tf: TFMessage}
