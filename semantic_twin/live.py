@@ -143,15 +143,13 @@ def flips(rid: str, candidates: frozenset[str], objects: Mapping[str, TwinObject
     out = set()
     robot = objects.get(rid)
     base = Box(robot.pose, robot.size) if robot is not None else None
-    for oid in candidates:
-        o = objects.get(oid)
-        if o is None or oid == rid or oid == held:
-            continue
-        box = index.box(oid)
-        now = parts.near(rid, box)
-        if now and rid not in o.relations.near:
+    ids = [oid for oid in candidates if oid in objects and oid != rid and oid != held]
+    boxes = [index.box(oid) for oid in ids]
+    for oid, box, gap in zip(ids, boxes, parts.gaps(rid, boxes)):
+        now, was = gap <= NEAR_M, rid in objects[oid].relations.near
+        if now and not was:
             out.add(oid)
-        elif not now and rid in o.relations.near and not (base is not None and base.gap(box) <= NEAR_M):
+        elif was and not now and not (base is not None and base.gap(box) <= NEAR_M):
             out.add(oid)
     return out
 

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
+
+import numpy as np
 
 from .objects import Pose, Size, TwinObject
 from .relations import NEAR_M, Box, SpatialIndex
@@ -14,6 +16,7 @@ class RobotParts:
     def __init__(self) -> None:
         self.by_robot: dict[str, dict[str, Box]] = {}
         self._around: dict[str, Box] = {}  # per robot, the world-aligned box holding every part
+        self._bounds: dict[str, tuple[np.ndarray, np.ndarray]] = {}  # per robot, its parts' lower and upper corners
 
     def __len__(self) -> int:
         return len(self.by_robot)
@@ -22,9 +25,11 @@ class RobotParts:
         """Pose a robot's parts (empty: remove them); returns the boxes they replace."""
         before = self.by_robot.pop(rid, {})
         self._around.pop(rid, None)
+        self._bounds.pop(rid, None)
         if parts:
             self.by_robot[rid] = dict(parts)
             self._around[rid] = enclosing(parts.values())
+            self._bounds[rid] = bounds(parts.values())
         return before
 
     def around(self, rid: str) -> Box | None:
@@ -37,6 +42,15 @@ class RobotParts:
         if around is None or around.gap(box) > NEAR_M:
             return False
         return any(p.gap(box) <= NEAR_M for p in self.by_robot[rid].values())
+
+    def gaps(self, rid: str, boxes: Sequence[Box]) -> list[float]:
+        """For each box, its gap to the robot's nearest part (`Box.gap`, all parts at once; inf if not posed)."""
+        if rid not in self._bounds or not boxes:
+            return [float("inf")] * len(boxes)
+        lo, hi = self._bounds[rid]
+        blo, bhi = bounds(boxes)
+        d = np.maximum(np.maximum(blo[:, None, :] - hi[None], lo[None] - bhi[:, None, :]), 0.0)
+        return np.sqrt((d * d).sum(axis=2)).min(axis=1).tolist()
 
     def near_robots(self, box: Box, exclude: str | None = None) -> set[str]:
         """Robots with some part within NEAR_M of `box`."""
@@ -51,6 +65,12 @@ class RobotParts:
                  and around.gap(index.box(oid)) <= NEAR_M]
         return {part: sorted(oid for oid in close if index.box(oid).gap(box) <= NEAR_M)
                 for part, box in self.by_robot[rid].items()}
+
+
+def bounds(boxes: Iterable[Box]) -> tuple[np.ndarray, np.ndarray]:
+    """The world-aligned lower and upper corners (n × 3: x, y, z) of boxes."""
+    bs = list(boxes)
+    return (np.array([(b.lo[0], b.lo[1], b.z0) for b in bs]), np.array([(b.hi[0], b.hi[1], b.z1) for b in bs]))
 
 
 def enclosing(boxes: Iterable[Box]) -> Box:
