@@ -8,6 +8,7 @@ event's seq, so a reconnecting client resumes after `Last-Event-ID`). Object his
 from __future__ import annotations
 
 import asyncio
+import time
 from collections.abc import AsyncIterator
 
 from fastapi import APIRouter, Depends, Path, Query, Request
@@ -15,7 +16,7 @@ from fastapi.responses import Response, StreamingResponse
 from starlette.concurrency import run_in_threadpool
 
 from semantic_twin.errors import InvalidTimeError
-from semantic_twin.events import Event, Subscription
+from semantic_twin.events import Subscription
 from semantic_twin.objects import ID_PATTERN
 from semantic_twin.times import parse_time
 from semantic_twin.world import World
@@ -25,12 +26,8 @@ from .errors import error_responses
 from .objects import home_check, json_response
 
 KEEPALIVE_S = 15.0
+DISCONNECT_CHECK_S = 1.0
 MAX_PAGE = 10_000
-
-
-def sse_frame(event: Event) -> bytes:
-    """One event as a Server-Sent Events frame."""
-    return f"id: {event.seq}\nevent: change\ndata: {event.to_json()}\n\n".encode()
 
 
 def events_router(world: World, auth: Auth, *, default_home: str) -> APIRouter:
@@ -78,12 +75,16 @@ def events_router(world: World, auth: Auth, *, default_home: str) -> APIRouter:
 async def _stream(request: Request, sub: Subscription, wake: asyncio.Event) -> AsyncIterator[bytes]:
     try:
         yield b"retry: 1000\n\n"
+        checked = time.monotonic()
         while True:
             wake.clear()
             for event in sub.drain():
-                yield sse_frame(event)
-            if await request.is_disconnected():
-                return
+                yield event.sse_frame
+            # Asking whether the client left costs a receive per call: once a second is enough to end a stream.
+            if time.monotonic() - checked >= DISCONNECT_CHECK_S:
+                if await request.is_disconnected():
+                    return
+                checked = time.monotonic()
             try:
                 await asyncio.wait_for(wake.wait(), timeout=KEEPALIVE_S)
             except asyncio.TimeoutError:

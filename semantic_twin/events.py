@@ -71,6 +71,11 @@ class Event:
         """The JSON text (built once: every subscriber sends the same)."""
         return self._json
 
+    @functools.cached_property
+    def sse_frame(self) -> bytes:
+        """The event as one Server-Sent Events frame, `id:` its seq (built once, for every subscriber)."""
+        return f"id: {self.seq}\nevent: change\ndata: {self._json}\n\n".encode()
+
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> Event:
         return cls(int(d["seq"]), float(d["time"]), str(d["source"]),

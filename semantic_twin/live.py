@@ -66,6 +66,7 @@ class LiveHome:
         self.stored_robots: dict[str, RobotState] = dict(stored_robots or {})
         self.hub = EventHub()
         self.history: History | None = None  # built with the hub's log, on first use
+        self.pending: list[Event] = []  # telemetry events made, not yet stored (samples) and published
 
     def next_events(self, objects: Mapping[str, TwinObject], source: str, changes: Mapping[str, TwinObject | None],
                     robots: Mapping[str, RobotState], sample: bool) -> tuple[list[Event], Event]:
@@ -101,19 +102,38 @@ class LiveHome:
         if not event.stored:
             self.hub.publish(event)
 
-    def live_event(self, state: RobotState) -> tuple[Event, tuple[int, float] | None]:
-        """A live-only event of a robot's state, and the new stored mark if its seq needs a reservation first."""
-        seq, last_time = self.counter  # type: ignore[misc]  # a live-only event follows a stored one
-        event = Event(seq + 1, max(last_time, state.time), "robot", {}, {state.robot: state}, stored=False)
-        reserved = self.mark[0] if self.mark else 0
-        return event, ((event.seq + SEQ_BLOCK - 1, event.time) if event.seq > reserved else None)
+    def telemetry(self, state: RobotState, sample: bool) -> None:
+        """Queue a robot-only event of `state` (a stored history sample if `sample`) until `flushed`.
 
-    def publish_live(self, event: Event, mark: tuple[int, float] | None) -> None:
-        """Publish a live-only event (after its reservation, if it needed one, was stored)."""
+        The counter moves on now; the events are published once the samples among them are stored."""
+        seq, last_time = self.counter  # type: ignore[misc]  # telemetry follows the home's first event
+        event = Event(seq + 1, max(last_time, state.time), "robot", {}, {state.robot: state}, stored=sample)
         self.counter = (event.seq, event.time)
+        if sample:
+            self.robots[state.robot].last_sample = state.time
+        self.pending.append(event)
+
+    def pending_write(self) -> tuple[list[Event], tuple[int, float] | None, dict[str, RobotState]]:
+        """What the queued events need stored: the samples, the new mark (None: no write needed), robot states."""
+        stored = [e for e in self.pending if e.stored]
+        robots = {rid: r for e in stored for rid, r in e.robots.items()}
+        reserved = self.mark[0] if self.mark else 0
+        live = [e.seq for e in self.pending if not e.stored]
+        if not self.pending or (not stored and max(live) <= reserved):
+            return [], None, {}
+        top = max(live) + SEQ_BLOCK - 1 if live and max(live) > reserved else 0
+        return stored, (max(top, reserved, stored[-1].seq if stored else 0), self.pending[-1].time), robots
+
+    def flushed(self, mark: tuple[int, float] | None, robots: Mapping[str, RobotState]) -> None:
+        """The queued events' write (if any) landed: publish them in seq order."""
         if mark is not None:
             self.mark = mark
-        self.hub.publish(event)
+        self.stored_robots.update(robots)
+        for e in self.pending:
+            self.hub.publish(e)
+            if e.stored and self.history is not None:
+                self.history.add(e)
+        self.pending.clear()
 
     def state_of(self, rid: str) -> RobotState | None:
         """The robot's live state (None before its first message)."""

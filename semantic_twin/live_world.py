@@ -109,23 +109,28 @@ class LiveTwin:
         frame, let go when the hand opens) and the relations around them are updated and committed with
         the event in one transaction. A message is a stored history sample if it changes what the robot
         holds or anything beyond the robot and what it holds, or comes 1/robot_history_hz after the last
-        sample; the others update the live twin and the stream but not the history, and one that changes
-        no object (only joints and time) is not written to the store at all.
+        sample; the others update the live twin and the stream but not the history. Telemetry that changes
+        no object (joints and time only) writes nothing but its samples (and, every SEQ_BLOCK events, a
+        seq reservation), so a kill loses at most one history interval of it.
         """
         return self.set_robot_states(home, robot, [message])[-1]
 
     def set_robot_states(self, home: str, robot: str, messages: Sequence[Mapping[str, Any]]) -> list[RobotState]:
-        """Apply state messages in order, as `set_robot_state` does each (a batch: one lock, one robot lookup).
+        """Apply state messages in order, as `set_robot_state` does each (a batch: one lock, its samples stored together).
 
-        Every message is validated first: a bad one refuses the batch and changes nothing."""
+        Every message is validated first: a malformed one refuses the batch and changes nothing; one refused
+        as it is applied (out of time order) ends the batch there, the messages before it applied."""
         kit = self._kit
         updates = [parse_message(m, kit.table) for m in messages]
         with self._lock, self.store.write_lock:
             check_robot(self.ontology, self._home(home).objects, home, robot)
-            return [self._state_step(home, robot, u) for u in updates]
+            try:
+                return [self._state_step(home, robot, u) for u in updates]
+            finally:
+                self._flush_telemetry(self._home(home))
 
     def _state_step(self, home: str, robot: str, update: StateUpdate) -> RobotState:
-        """One validated message: step the robot, then publish it live-only or commit it with its changes."""
+        """One validated message: step the robot, then queue it as telemetry or commit it with its changes."""
         st = self._home(home)
         live = self._live_home(st)
         kit, obj = self._kit, st.objects[robot]
@@ -141,20 +146,33 @@ class LiveTwin:
             hz = self.robot_history_hz
             last = undo[0].last_sample if undo[0] is not None else -math.inf
             due = s.state.held != current.held or hz <= 0 or s.state.time - last >= SAMPLE_SLACK / hz
-            # Live only when nothing stored would change and this process is the store's only writer.
-            if not (due or targets) and live.counter is not None and self.store.generation is not None:
-                event, mark = live.live_event(s.state)
-                if mark is not None:
-                    d, i = event_quads(st.id, [], live.mark, mark, {}, {})
-                    self.store.update(f"DELETE DATA {{ {d} }} ;\nINSERT DATA {{ {i} }}")
-                    st.seen_generation = self.store.generation  # the home graph did not change
-                live.publish_live(event, mark)
+            # Only the events graph changes (if anything is stored at all), and this process is the store's
+            # only writer: queued, and written with the rest of the batch's telemetry in one small update.
+            if not targets and s.state.held == current.held and live.counter is not None \
+                    and self.store.generation is not None:
+                live.telemetry(s.state, due)
             else:
+                self._flush_telemetry(st)
                 self._apply(st, targets, source="robot", robots={robot: s.state}, sample=due)
         except BaseException:
             live.restore(robot, undo, st.parts)
             raise
         return s.state
+
+    def _flush_telemetry(self, st: Any) -> None:
+        """Store the queued telemetry's samples and seq reservation (one update, none if not needed), then publish it."""
+        live = self._live_home(st)
+        stored, mark, robots = live.pending_write()
+        try:
+            if mark is not None:
+                before = {rid: live.stored_robots[rid] for rid in robots if rid in live.stored_robots}
+                d, i = event_quads(st.id, stored, live.mark, mark, robots, before)
+                self.store.update(f"DELETE DATA {{ {d} }} ;\nINSERT DATA {{ {i} }}")
+                st.seen_generation = self.store.generation  # the home graph did not change
+        except BaseException:
+            live.pending.clear()  # neither stored nor published: their seqs stay unused
+            raise
+        live.flushed(mark, robots)
 
     def robot_state(self, home: str, robot: str, *, at: float | None = None) -> RobotState:
         """A robot's joints, base pose, time and held object: now, or as recorded at time `at` (epoch s)."""

@@ -240,3 +240,27 @@ def test_the_client_follows_the_stream_across_a_dropped_connection(served: tuple
         assert [e.objects["apple"].pose.x for e in got] == [3.0, 3.1, 3.2, 3.3]
     finally:
         proxy.close()
+
+
+def test_a_batch_over_the_websocket_is_applied_in_order_with_its_samples_or_refused_whole(
+        served: tuple[str, World]) -> None:
+    url, world = served
+    before = world.events(H)[-1].seq
+    sub = world.subscribe(H)
+    t0 = time.time() + 1000.0
+    batch = [{"time": t0 + 0.01 * i, "joints": {"head_1_joint": 0.01 * i}} for i in range(30)]
+    with TwinClient(url, token=TOKEN).state_stream(H, "tiago") as ws:
+        ws.send(batch)
+        ws.send([{"time": t0 + 1.0, "joints": {"head_1_joint": 0.1}}, {"joints": {"head_1_joint": 9.0}}])
+        refused = ws.refusals(timeout=10.0)
+    assert len(refused) == 1 and "head_1_joint" in refused[0]["detail"]  # the second batch: refused whole
+    events = sub.drain()  # each frame is answered after its events are published
+    sub.close()
+    assert [e.robots["tiago"].time for e in events] == [m["time"] for m in batch]
+    assert [e.seq for e in events] == sorted({e.seq for e in events}) and events[0].seq > before
+    assert world.robot_state(H, "tiago").time == batch[-1]["time"]
+    # 0.3 s of 100 Hz telemetry holds 10 Hz history samples, stored with the batch; the rest is live only.
+    samples = [e for e in events if e.stored]
+    assert len(samples) >= 3 and [e.seq for e in world.events(H, after=before)] == [e.seq for e in samples]
+    between = samples[1].time + 0.005
+    assert world.at(H, between).robot_state(H, "tiago") == samples[1].robots["tiago"]
