@@ -82,7 +82,12 @@ def robots_router(world: World, auth: Auth, *, default_home: str) -> APIRouter:
                     if len(messages) > MAX_BATCH:
                         raise InvalidRobotStateError(f"a frame holds at most {MAX_BATCH} state messages, "
                                                      f"not {len(messages)}")
-                    states = await run_in_threadpool(world.set_robot_states, home, rid, messages)
+                    # One message is applied right here when the world is free this instant: the pool's two
+                    # thread hand-offs cost more than the step (twin CPU at 100 Hz: ~21 % → ~19 %, bench/
+                    # robot_link.py). Batches, and a busy world, go to the pool so the loop never waits long.
+                    states = world.try_set_robot_states(home, rid, messages) if len(messages) == 1 else None
+                    if states is None:
+                        states = await run_in_threadpool(world.set_robot_states, home, rid, messages)
                     reply: dict[str, Any] = {"applied": len(states), "time": states[-1].time if states else None}
                 except ValueError as exc:
                     reply = {**error_body("InvalidJSON", str(exc)), "status": 400}

@@ -129,6 +129,21 @@ class LiveTwin:
             finally:
                 self._flush_telemetry(self._home(home))
 
+    def try_set_robot_states(self, home: str, robot: str,
+                             messages: Sequence[Mapping[str, Any]]) -> list[RobotState] | None:
+        """`set_robot_states` if the embedded store's world is free this instant, else None (nothing done)."""
+        if self.store.generation is None or not self._lock.acquire(blocking=False):
+            return None
+        try:
+            if not self.store.write_lock.acquire(blocking=False):
+                return None
+            try:
+                return self.set_robot_states(home, robot, messages)
+            finally:
+                self.store.write_lock.release()
+        finally:
+            self._lock.release()
+
     def _state_step(self, home: str, robot: str, update: StateUpdate) -> RobotState:
         """One validated message: step the robot, then queue it as telemetry or commit it with its changes."""
         st = self._home(home)
