@@ -132,7 +132,9 @@ def bench_ws(seconds: float, subscribers: int) -> list[dict[str, Any]]:
             threads = [threading.Thread(target=listen, args=(i,), daemon=True) for i in range(subscribers)]
             for t in threads:
                 t.start()
-            time.sleep(1.0)
+            # The stream's times are the wall clock: start once it has passed the grasp's last message (its
+            # 29 steps span 2.8 s of robot time; a fast twin takes them sooner, and would refuse the first).
+            time.sleep(max(1.0, msgs[-1]["time"] - time.time() + 0.01))
             n = int(seconds * 100)
             t0 = time.time()
             late = 0
