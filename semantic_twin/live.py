@@ -36,9 +36,10 @@ SEQ_BLOCK = 1000
 
 @dataclass
 class RobotLive:
-    """One robot's live state, the held object's offset from the grasp frame, and when it was last sampled."""
+    """One robot's live state, its grasp frame, the held object's offset from it, and when it was last sampled."""
 
     state: RobotState
+    world_T_grasp: pin.SE3
     grasp_T_held: pin.SE3 | None = None
     last_sample: float = -math.inf  # time of the last state stored as a history sample
 
@@ -50,6 +51,7 @@ class Step:
     robot: str
     state: RobotState
     parts: dict[str, Box]
+    world_T_grasp: pin.SE3
     grasp_T_held: pin.SE3 | None
     targets: dict[str, TwinObject]
     touched: frozenset[str]
@@ -143,7 +145,7 @@ class LiveHome:
     def install(self, step: Step, parts: RobotParts) -> tuple[RobotLive | None, dict[str, Box]]:
         """Make a step's state and body current; returns what they replaced (for `restore`)."""
         before = self.robots.get(step.robot)
-        self.robots[step.robot] = RobotLive(step.state, step.grasp_T_held,
+        self.robots[step.robot] = RobotLive(step.state, step.world_T_grasp, step.grasp_T_held,
                                             before.last_sample if before else -math.inf)
         return before, parts.place(step.robot, step.parts)
 
@@ -197,7 +199,7 @@ def resume(body: RobotBody, robot: TwinObject, state: RobotState, objects: Mappi
     poses, world_T_grasp = body.pose(state.joints, state.base)
     held = objects.get(state.held) if state.held is not None else None
     offset = world_T_grasp.actInv(object_frame(held.pose)) if held is not None else None
-    return Step(robot.id, state, boxes(poses), offset, {}, frozenset())
+    return Step(robot.id, state, boxes(poses), world_T_grasp, offset, {}, frozenset())
 
 
 def step(onto: Ontology, objects: Mapping[str, TwinObject], index: SpatialIndex, live: LiveHome, parts_now: RobotParts,
@@ -206,9 +208,15 @@ def step(onto: Ontology, objects: Mapping[str, TwinObject], index: SpatialIndex,
     from .tasks.effects import set_state  # the planner's rule for isPickedUp (tasks imports the world)
 
     new = update.applied_to(current, now)
-    poses, world_T_grasp = body.pose(new.joints, new.base)
-    parts = boxes(poses)
     rl = live.robots.get(robot.id)
+    # Telemetry often repeats the pose (a robot standing still): then the body and its nearness stay as they are.
+    still = rl is not None and new.joints == current.joints and new.base == current.base \
+        and parts_now.around(robot.id) is not None
+    if still:
+        parts, world_T_grasp = parts_now.by_robot[robot.id], rl.world_T_grasp  # type: ignore[union-attr]
+    else:
+        poses, world_T_grasp = body.pose(new.joints, new.base)
+        parts = boxes(poses)
     grasp_T_held = rl.grasp_T_held if rl else None
     targets: dict[str, TwinObject] = {}
     base = new.base
@@ -228,13 +236,15 @@ def step(onto: Ontology, objects: Mapping[str, TwinObject], index: SpatialIndex,
     if held is not None and grasp_T_held is not None:
         o = targets.get(held, objects[held])
         targets[held] = o.with_(pose=planar_pose(world_T_grasp * grasp_T_held))
-    touched = index.around(enclosing(parts.values()))
-    before = parts_now.around(robot.id)
-    if before is not None:
-        touched |= index.around(before)
-    touched.add(robot.id)
+    touched: set[str] = set()
+    if not still:
+        touched = index.around(enclosing(parts.values()))
+        before = parts_now.around(robot.id)
+        if before is not None:
+            touched |= index.around(before)
+        touched.add(robot.id)
     state = RobotState(new.robot, new.time, new.joints, new.base, held)
-    return Step(robot.id, state, parts, grasp_T_held, targets, frozenset(touched))
+    return Step(robot.id, state, parts, world_T_grasp, grasp_T_held, targets, frozenset(touched))
 
 
 def _grasped(onto: Ontology, objects: Mapping[str, TwinObject], index: SpatialIndex, rid: str,

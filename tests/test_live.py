@@ -216,3 +216,20 @@ def test_feasibility_seeds_its_grasp_from_the_live_arm(lab: World) -> None:
     live = np.array([lab.robot_state(H, "tiago").joints[n] for n in planner.reach.robot.joint_names])
     result = planner.feasibility(H, "pick", "cup", allow_base_motion=False)
     assert result.feasible and np.array_equal(SeenReach.seen[-1], live)
+
+
+def test_a_robot_standing_still_keeps_its_body_and_what_is_near_it(lab: World) -> None:
+    t0 = time.time() + 1000.0
+    msgs = drive(lab, t0)
+    for m in msgs[:-1]:  # at the grasp pose, the hand still open
+        lab.set_robot_state(H, "tiago", m)
+    parts, near = lab.robot_parts(H, "tiago"), lab.get(H, "cup").relations.near
+    sub = lab.subscribe(H)
+    last = msgs[-2]["time"]
+    for k in range(1, 4):  # the same pose again, only the clock moves on
+        lab.set_robot_state(H, "tiago", {"time": last + 0.01 * k, "joints": msgs[-2]["joints"]})
+    assert [e.robots["tiago"].time for e in sub.drain()] == [last + 0.01 * k for k in range(1, 4)]
+    assert lab.robot_parts(H, "tiago") == parts and "cup" in parts["hand"]
+    assert lab.get(H, "cup").relations.near == near and "tiago" in near
+    lab.set_robot_state(H, "tiago", msgs[-1])  # and then it moves: the hand closes on the cup
+    assert lab.robot_state(H, "tiago").held == "cup"
