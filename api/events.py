@@ -8,6 +8,7 @@ event's seq, so a reconnecting client resumes after `Last-Event-ID`). Object his
 from __future__ import annotations
 
 import asyncio
+import threading
 import time
 from collections.abc import AsyncIterator
 
@@ -49,10 +50,17 @@ def events_router(world: World, auth: Auth, *, default_home: str) -> APIRouter:
                                   "last_seq": page[-1].seq if page else after})
         resume = request.headers.get("last-event-id", "").strip()
         start = int(resume) if resume.isdigit() else after
-        loop = asyncio.get_running_loop()
+        loop, loop_thread = asyncio.get_running_loop(), threading.get_ident()
         wake = asyncio.Event()
-        sub = await run_in_threadpool(world.subscribe, home, after=start,
-                                      notify=lambda: loop.call_soon_threadsafe(wake.set))
+
+        def notify() -> None:
+            # On the loop's own thread (a WebSocket frame applied there) set it directly; from another thread
+            # wake the loop once: an event queued while a wake is pending is drained with it.
+            if threading.get_ident() == loop_thread:
+                wake.set()
+            elif not wake.is_set():
+                loop.call_soon_threadsafe(wake.set)
+        sub = await run_in_threadpool(world.subscribe, home, after=start, notify=notify)
         return StreamingResponse(_stream(request, sub, wake), media_type="text/event-stream",
                                  headers={"Cache-Control": "no-cache", "X-Accel-Buffering": "no"})
 
@@ -86,8 +94,9 @@ async def _stream(request: Request, sub: Subscription, wake: asyncio.Event) -> A
                     return
                 checked = time.monotonic()
             try:
-                await asyncio.wait_for(wake.wait(), timeout=KEEPALIVE_S)
-            except asyncio.TimeoutError:
+                async with asyncio.timeout(KEEPALIVE_S):  # no task per wait, unlike wait_for
+                    await wake.wait()
+            except TimeoutError:
                 yield b": keep-alive\n\n"
     finally:
         sub.close()
