@@ -24,7 +24,7 @@ from .history import History, thinnable
 from .objects import Pose, Size, TwinObject
 from .ontology import Ontology
 from .relations import NEAR_M, Box, SpatialIndex
-from .robot_parts import RobotParts, enclosing
+from .robot_parts import PartBox, RobotParts, enclosing
 from .robot_body import CLOSED_AT, RobotBody, grasp_point_in, hand_closure, object_frame, planar_pose
 from .robot_state import JointTable, RobotState, StateUpdate
 
@@ -191,7 +191,7 @@ def initial_state(robot: TwinObject, table: JointTable, time: float = 0.0) -> Ro
 
 
 def boxes(parts: Mapping[str, tuple[Pose, Size]]) -> dict[str, Box]:
-    return {name: Box(pose, size) for name, (pose, size) in parts.items()}
+    return {name: PartBox(pose, size) for name, (pose, size) in parts.items()}
 
 
 def resume(body: RobotBody, robot: TwinObject, state: RobotState, objects: Mapping[str, TwinObject]) -> Step:

@@ -10,6 +10,22 @@ from .objects import Pose, Size, TwinObject
 from .relations import NEAR_M, Box, SpatialIndex
 
 
+class PartBox(Box):
+    """A world-aligned box (yaw 0: a robot part's, or the one around them), built without an oriented box's trigonometry."""
+
+    __slots__ = ()
+
+    def __init__(self, pose: Pose, size: Size) -> None:  # the fields Box.__init__ sets, for yaw 0
+        self.pose, self.size = pose, size
+        hx, hy = size.x / 2, size.y / 2
+        x0, y0, x1, y1 = pose.x - hx, pose.y - hy, pose.x + hx, pose.y + hy
+        self._c, self._s, self._hx, self._hy = 1.0, 0.0, hx, hy
+        self.corners = ((x0, y0), (x1, y0), (x1, y1), (x0, y1))
+        self.lo, self.hi = (x0, y0), (x1, y1)
+        self.z0, self.z1 = pose.z, pose.z + size.z
+        self.volume = size.x * size.y * size.z
+
+
 class RobotParts:
     """Each live robot's part boxes and the box around them all (robots are few: no grid of their own)."""
 
@@ -79,4 +95,4 @@ def enclosing(boxes: Iterable[Box]) -> Box:
     x0, y0 = min(b.lo[0] for b in bs), min(b.lo[1] for b in bs)
     x1, y1 = max(b.hi[0] for b in bs), max(b.hi[1] for b in bs)
     z0, z1 = min(b.z0 for b in bs), max(b.z1 for b in bs)
-    return Box(Pose((x0 + x1) / 2, (y0 + y1) / 2, z0), Size(x1 - x0, y1 - y0, z1 - z0))
+    return PartBox(Pose((x0 + x1) / 2, (y0 + y1) / 2, z0), Size(x1 - x0, y1 - y0, z1 - z0))
