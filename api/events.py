@@ -8,6 +8,8 @@ event's seq, so a reconnecting client resumes after `Last-Event-ID`). Object his
 from __future__ import annotations
 
 import asyncio
+import threading
+import time
 from collections.abc import AsyncIterator
 
 from fastapi import APIRouter, Depends, Path, Query, Request
@@ -15,7 +17,7 @@ from fastapi.responses import Response, StreamingResponse
 from starlette.concurrency import run_in_threadpool
 
 from semantic_twin.errors import InvalidTimeError
-from semantic_twin.events import Event, Subscription
+from semantic_twin.events import Subscription
 from semantic_twin.objects import ID_PATTERN
 from semantic_twin.times import parse_time
 from semantic_twin.world import World
@@ -26,12 +28,8 @@ from .errors import error_responses
 from .objects import home_check, json_response
 
 KEEPALIVE_S = 15.0
+DISCONNECT_CHECK_S = 1.0
 MAX_PAGE = 10_000
-
-
-def sse_frame(event: Event) -> bytes:
-    """One event as a Server-Sent Events frame."""
-    return f"id: {event.seq}\nevent: change\ndata: {event.to_json()}\n\n".encode()
 
 
 def events_router(world: World, auth: Auth, *, default_home: str) -> APIRouter:
@@ -58,10 +56,17 @@ def events_router(world: World, auth: Auth, *, default_home: str) -> APIRouter:
                                   "last_seq": page[-1].seq if page else after})
         resume = request.headers.get("last-event-id", "").strip()
         start = int(resume) if resume.isdigit() else after
-        loop = asyncio.get_running_loop()
+        loop, loop_thread = asyncio.get_running_loop(), threading.get_ident()
         wake = asyncio.Event()
-        sub = await run_in_threadpool(world.subscribe, home, after=start,
-                                      notify=lambda: loop.call_soon_threadsafe(wake.set))
+
+        def notify() -> None:
+            # On the loop's own thread (a WebSocket frame applied there) set it directly; from another thread
+            # wake the loop once: an event queued while a wake is pending is drained with it.
+            if threading.get_ident() == loop_thread:
+                wake.set()
+            elif not wake.is_set():
+                loop.call_soon_threadsafe(wake.set)
+        sub = await run_in_threadpool(world.subscribe, home, after=start, notify=notify)
         return StreamingResponse(_stream(request, sub, wake), media_type="text/event-stream",
                                  headers={"Cache-Control": "no-cache", "X-Accel-Buffering": "no"})
 
@@ -87,15 +92,20 @@ def events_router(world: World, auth: Auth, *, default_home: str) -> APIRouter:
 async def _stream(request: Request, sub: Subscription, wake: asyncio.Event) -> AsyncIterator[bytes]:
     try:
         yield b"retry: 1000\n\n"
+        checked = time.monotonic()
         while True:
             wake.clear()
             for event in sub.drain():
-                yield sse_frame(event)
-            if await request.is_disconnected():
-                return
+                yield event.sse_frame
+            # Asking whether the client left costs a receive per call: once a second is enough to end a stream.
+            if time.monotonic() - checked >= DISCONNECT_CHECK_S:
+                if await request.is_disconnected():
+                    return
+                checked = time.monotonic()
             try:
-                await asyncio.wait_for(wake.wait(), timeout=KEEPALIVE_S)
-            except asyncio.TimeoutError:
+                async with asyncio.timeout(KEEPALIVE_S):  # no task per wait, unlike wait_for
+                    await wake.wait()
+            except TimeoutError:
                 yield b": keep-alive\n\n"
     finally:
         sub.close()
