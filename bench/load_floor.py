@@ -1,8 +1,8 @@
 """Loading a home against the floor set by its store: `synthetic_home` beside pyoxigraph's bulk load of the same triples.
 
-The whole load (validation, derivation, type closure, the store write) is timed; then the quads it wrote
-are dumped and bulk-loaded, untouched, into a fresh on-disk pyoxigraph store: what no loader of this
-triple count can beat on this machine with this engine.
+The whole load (validation, derivation, type closure, the store write) is timed; then the home graph it
+wrote is read back, serialised as N-Triples and bulk-loaded, untouched, into a fresh on-disk pyoxigraph
+store: what no loader of this triple count can beat on this machine with this engine.
 
     python bench/load_floor.py --objects 100000 --json bench/results/load_floor.json
 """
@@ -22,6 +22,7 @@ import pyoxigraph as ox
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from synthetic import synthetic_home  # noqa: E402
 
+from semantic_twin.codec import home_iri  # noqa: E402
 from semantic_twin.world import World  # noqa: E402
 
 
@@ -42,15 +43,17 @@ def main(argv: list[str] | None = None) -> list[dict]:
         world = World.open(Path(tmp) / "data")
         world.ontology.closure("Cup")  # the ontology is loaded before the clock starts
         wall, cpu = _timed(lambda: synthetic_home(world, "big", args.objects))
+        triples = world.store.triples(home_iri("big"))
         world.close()
-        dump = ox.Store.read_only(str(Path(tmp) / "data" / "store")).dump(format=ox.RdfFormat.N_QUADS)
-        quads = dump.count(b"\n")
+        dump = ox.serialize(triples, format=ox.RdfFormat.N_TRIPLES)
+        quads = len(triples)
         floor = ox.Store(str(Path(tmp) / "floor"))
-        f_wall, f_cpu = _timed(lambda: floor.bulk_load(dump, format=ox.RdfFormat.N_QUADS))
+        f_wall, f_cpu = _timed(lambda: floor.bulk_load(dump, format=ox.RdfFormat.N_TRIPLES,
+                                                       to_graph=ox.NamedNode(home_iri("big"))))
         floor.flush()
     rows = [
         {"measure": f"synthetic_home({args.objects}) (s)", "wall_s": wall, "cpu_s": cpu},
-        {"measure": f"pyoxigraph bulk_load of its {quads} quads (s)", "wall_s": f_wall, "cpu_s": f_cpu},
+        {"measure": f"pyoxigraph bulk_load of its {quads} home triples (s)", "wall_s": f_wall, "cpu_s": f_cpu},
         {"measure": "store floor / whole load", "wall_s": f_wall / wall, "cpu_s": f_cpu / cpu},
     ]
     print(f"load average at start: {load_avg:.2f}")

@@ -109,9 +109,11 @@ class ObjectsAt(Mapping[str, TwinObject]):
         return o
 
     def __getitem__(self, oid: str) -> TwinObject:
-        o = self._lookup(oid)
+        o = self._seen.get(oid)  # resolved already (by ids_of_type, mostly): no second call
         if o is None:
-            raise KeyError(oid)
+            o = self._lookup(oid)
+            if o is None:
+                raise KeyError(oid)
         return o
 
     def get(self, oid: str, default: TwinObject | None = None) -> TwinObject | None:  # type: ignore[override]
@@ -129,11 +131,22 @@ class ObjectsAt(Mapping[str, TwinObject]):
         return sum(1 for _ in self)
 
     def ids_of_type(self, cls: str) -> set[str]:
-        """Ids of the objects whose type closure holds `cls` at this time."""
-        lookup = self._lookup
+        """Ids of the objects whose type closure holds `cls` at this time (each resolved once, for the reads after)."""
+        # One pass with the lookup inlined: a class query at t resolves thousands of objects here, and
+        # the call per object was most of an `at=` query (cProfile: 68 of 109 ms on a 10k home).
+        t, seen, times_of, versions_of = self._t, self._seen, self._times, self._versions
         out = set()
         for oid in self._history._ever_typed.get(cls, ()):
-            o = lookup(oid)
+            if oid in seen:
+                o = seen[oid]
+            else:
+                times = times_of[oid]
+                if times[-1] <= t:  # no change after t: the last version (most objects, at most times)
+                    o = versions_of[oid][-1]
+                else:
+                    i = bisect.bisect_right(times, t)
+                    o = versions_of[oid][i - 1] if i else None
+                seen[oid] = o
             if o is not None and cls in o.types:
                 out.add(oid)
         return out

@@ -183,6 +183,12 @@ class World(HomeCatalog, SparqlAccess, LiveTwin):
             old = questions.get(st, oid)
             if pose is not None and not isinstance(pose, Pose) and len(pose) < 4:
                 pose = {"x": old.pose.x, "y": old.pose.y, "z": old.pose.z, "yaw": old.pose.yaw, **pose}
+            if pose is not None and (size, state, mass_kg, material, label, room) == (None,) * 6:
+                # A move: the rest of the object is as validated before, so only the pose and the room
+                # it locates are new (re-validating the whole spec was a tenth of a durable move's cost).
+                p = pose if isinstance(pose, Pose) else Pose(**pose)
+                return self._apply(st, {oid: old.with_(pose=p, room=st.rooms.locate(p.x, p.y))},  # type: ignore[return-value]
+                                   source=source)[oid]
             if size is not None and not isinstance(size, Size) and len(size) < 3:
                 size = {"x": old.size.x, "y": old.size.y, "z": old.size.z, **size}
             spec = dict(
