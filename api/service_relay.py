@@ -17,7 +17,7 @@ from urllib.parse import quote, unquote
 import httpx
 
 from semantic_twin.sparql_guard import QueryLimits
-from semantic_twin.sparql_text import tokens
+from semantic_twin.sparql_text import with_endpoints
 
 SERVICE_TIMEOUT = ("a SERVICE or LOAD endpoint did not answer within its connect or read timeout "
                    "(--sparql-service-connect-timeout, --sparql-service-read-timeout)")
@@ -56,18 +56,7 @@ class ServiceRelay:
 
     def route(self, sparql: str) -> str:
         """`sparql` with the endpoint IRI of each SERVICE and LOAD replaced by this relay's address for it."""
-        cuts: list[tuple[int, int, str]] = []
-        remote = False
-        for t in tokens(sparql):
-            if t.kind == "word" and t.text.upper() in ("SERVICE", "LOAD"):
-                remote = True
-            elif remote and not (t.kind == "word" and t.text.upper() == "SILENT"):
-                if t.kind == "iri":
-                    cuts.append((t.start, t.end, f"<{self.url}{quote(t.text[1:-1], safe='')}>"))
-                remote = False
-        for start, end, iri in reversed(cuts):
-            sparql = sparql[:start] + iri + sparql[end:]
-        return sparql
+        return with_endpoints(sparql, lambda iri: self.url + quote(iri, safe=""))[0]
 
     def _forward(self, req: BaseHTTPRequestHandler, timeout: httpx.Timeout) -> None:
         target = unquote(req.path[1:])

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import re
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from typing import NamedTuple
 
 # One alternation, tried at each position; the first group that matches names the token.
@@ -43,6 +43,22 @@ def tokens(sparql: str) -> Iterator[Token]:
 def iris(sparql: str) -> list[str]:
     """Every full IRI (`<…>`) written in the text, outside strings and comments."""
     return [t.text[1:-1] for t in tokens(sparql) if t.kind == "iri"]
+
+
+def with_endpoints(sparql: str, replace: Callable[[str], str]) -> tuple[str, int]:
+    """The text with the endpoint IRI of each SERVICE and LOAD (after SILENT) replaced by `replace(iri)`; and how many."""
+    cuts: list[tuple[int, int, str]] = []
+    remote = False
+    for t in tokens(sparql):
+        if t.kind == "word" and t.text.upper() in ("SERVICE", "LOAD"):
+            remote = True
+        elif remote and not (t.kind == "word" and t.text.upper() == "SILENT"):
+            if t.kind == "iri":
+                cuts.append((t.start, t.end, f"<{replace(t.text[1:-1])}>"))
+            remote = False
+    for start, end, iri in reversed(cuts):
+        sparql = sparql[:start] + iri + sparql[end:]
+    return sparql, len(cuts)
 
 
 def has_dataset_clause(query: str) -> bool:

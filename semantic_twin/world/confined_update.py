@@ -23,7 +23,7 @@ from ..codec import Fact, home_iri, object_iri
 from ..errors import InvalidQueryError, TwinError
 from ..objects import TwinObject
 from ..ontology import H, RDF_TYPE, Ontology
-from ..sparql_text import tokens
+from ..sparql_text import with_endpoints
 from ..store import Store
 from .image import HomeState, home_ntriples
 from .update_shape import Operation, update_shape
@@ -43,13 +43,16 @@ def confined_changes(st: HomeState, onto: Ontology, store: Store,
     return _decode(st, onto, before, after)
 
 
+NOT_FETCHED = "urn:semantic-twin:not-fetched"  # an IRI no engine fetches: the syntax check's stand-in
+
+
 def _check_syntax(sparql: str) -> None:
     """Let the real parser judge the whole update first (run on an empty store: no data, no cost).
 
     SERVICE and LOAD endpoints are swapped for an IRI nothing fetches: the check must not fetch a
     document (the scratch run does, once), and its parse errors must never quote one.
     """
-    text, fetches = _without_fetches(sparql)
+    text, fetches = with_endpoints(sparql, lambda _: NOT_FETCHED)
     try:
         ox.Store().update(text)
     except SyntaxError as exc:
@@ -59,25 +62,9 @@ def _check_syntax(sparql: str) -> None:
             raise InvalidQueryError(f"SPARQL update failed: {exc}") from exc
 
 
-def _without_fetches(sparql: str) -> tuple[str, bool]:
-    """The text with the endpoint IRI of each SERVICE and LOAD replaced by one that is never fetched."""
-    cuts: list[tuple[int, int]] = []
-    remote = False
-    for t in tokens(sparql):
-        if t.kind == "word" and t.text.upper() in ("SERVICE", "LOAD"):
-            remote = True
-        elif remote and not (t.kind == "word" and t.text.upper() == "SILENT"):
-            if t.kind == "iri":
-                cuts.append((t.start, t.end))
-            remote = False
-    for start, end in reversed(cuts):
-        sparql = sparql[:start] + "<urn:semantic-twin:not-fetched>" + sparql[end:]
-    return sparql, bool(cuts)
-
-
 def _failed(sparql: str, exc: Exception) -> InvalidQueryError:
     """The error of an update that failed while running, once its syntax passed: a LOAD's names no fetched content."""
-    if _without_fetches(sparql)[1]:
+    if with_endpoints(sparql, lambda _: NOT_FETCHED)[1]:
         return InvalidQueryError(f"SPARQL update failed: what a LOAD or SERVICE fetched could not be used ({type(exc).__name__}; "
                                  "its content is not quoted back)")
     if isinstance(exc, SyntaxError):
