@@ -102,9 +102,12 @@ class ObjectsAt(Mapping[str, TwinObject]):
         times = self._times.get(oid)
         o = None
         if times is not None:
-            i = bisect.bisect_right(times, self._t)
-            if i:
-                o = self._versions[oid][i - 1]
+            if times[-1] <= self._t:  # no change after t: the last version, without a bisection
+                o = self._versions[oid][-1]
+            else:
+                i = bisect.bisect_right(times, self._t)
+                if i:
+                    o = self._versions[oid][i - 1]
         self._seen[oid] = o
         return o
 
@@ -132,21 +135,10 @@ class ObjectsAt(Mapping[str, TwinObject]):
 
     def ids_of_type(self, cls: str) -> set[str]:
         """Ids of the objects whose type closure holds `cls` at this time (each resolved once, for the reads after)."""
-        # One pass with the lookup inlined: a class query at t resolves thousands of objects here, and
-        # the call per object was most of an `at=` query (cProfile: 68 of 109 ms on a 10k home).
-        t, seen, times_of, versions_of = self._t, self._seen, self._times, self._versions
+        lookup = self._lookup
         out = set()
         for oid in self._history._ever_typed.get(cls, ()):
-            if oid in seen:
-                o = seen[oid]
-            else:
-                times = times_of[oid]
-                if times[-1] <= t:  # no change after t: the last version (most objects, at most times)
-                    o = versions_of[oid][-1]
-                else:
-                    i = bisect.bisect_right(times, t)
-                    o = versions_of[oid][i - 1] if i else None
-                seen[oid] = o
+            o = lookup(oid)
             if o is not None and cls in o.types:
                 out.add(oid)
         return out

@@ -154,7 +154,7 @@ def derive_changes(onto: Ontology, st: HomeState,
     objects_before = st.objects
     view = Overlay(objects_before)
     # The type index's own sets, copied only if a target changes membership: copying them on every
-    # write made a one-object move O(home) (measured: 100k-object moves 1.5-2x the 10k cost).
+    # write made each one-object move O(home).
     agents = {"heat": st.ids_of_type("Heatable"), "cool": st.ids_of_type("Coolable")}
     touched: set[str] = set()
     thermal_agents_changed = False

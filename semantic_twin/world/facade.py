@@ -185,7 +185,8 @@ class World(HomeCatalog, SparqlAccess, LiveTwin):
                 pose = {"x": old.pose.x, "y": old.pose.y, "z": old.pose.z, "yaw": old.pose.yaw, **pose}
             if pose is not None and (size, state, mass_kg, material, label, room) == (None,) * 6:
                 # A move: the rest of the object is as validated before, so only the pose and the room
-                # it locates are new (re-validating the whole spec was a tenth of a durable move's cost).
+                # it locates are new (re-validating the whole spec was ~7 % of a durable move: cProfile,
+                # 1,000 moves on a 10k home).
                 p = pose if isinstance(pose, Pose) else Pose(**pose)
                 return self._apply(st, {oid: old.with_(pose=p, room=st.rooms.locate(p.x, p.y))},  # type: ignore[return-value]
                                    source=source)[oid]
