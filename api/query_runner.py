@@ -19,16 +19,17 @@ remote store the deadline is the HTTP call's timeout, so nothing runs on here.)
 from __future__ import annotations
 
 import asyncio
+import pickle
 import queue
 import socket
 import subprocess
 import sys
 import threading
 import time
+from collections import deque
 from collections.abc import Callable
-from concurrent.futures import Future, ThreadPoolExecutor
+from concurrent.futures import Future
 from dataclasses import dataclass
-from multiprocessing.connection import Connection
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -37,6 +38,7 @@ import pyoxigraph as ox
 from semantic_twin.errors import InvalidQueryError, QueryTimeoutError, StoreError, TwinError
 from semantic_twin.world import World
 
+from .query_worker import HEADER, frame
 from .service_relay import SERVICE_TIMEOUT, is_relay_timeout
 from .sparql_protocol import GRAPH_TYPES, RESULT_TYPES, NotAcceptable, negotiate
 
@@ -225,12 +227,30 @@ class _Worker:
                                          pass_fds=[child.fileno()], stdin=subprocess.DEVNULL)
         finally:
             child.close()
-        self.conn = Connection(parent.detach())
+        parent.setblocking(False)  # driven by the event loop (loop.sock_*)
+        self.sock = parent
+
+    async def exchange(self, message: dict[str, Any]) -> Any:
+        """Send one job and read its reply, on the running event loop (no thread in between)."""
+        loop = asyncio.get_running_loop()
+        await loop.sock_sendall(self.sock, frame(message))
+        header = await self._read(loop, HEADER.size)
+        return pickle.loads(await self._read(loop, HEADER.unpack(header)[0]))
+
+    async def _read(self, loop: asyncio.AbstractEventLoop, n: int) -> bytearray:
+        buf = bytearray(n)
+        view, got = memoryview(buf), 0
+        while got < n:
+            k = await loop.sock_recv_into(self.sock, view[got:])
+            if k == 0:
+                raise EOFError("the query worker closed its pipe")
+            got += k
+        return buf
 
     def kill(self) -> None:
         self.proc.kill()
         self.proc.wait(5)
-        self.conn.close()
+        self.sock.close()
 
 
 _ERRORS: dict[str, Callable[[str], Exception]] = {
@@ -241,21 +261,25 @@ _ERRORS: dict[str, Callable[[str], Exception]] = {
 
 
 class ProcessRunner:
-    """Evaluates queries in a pool of worker processes over the store opened read-only (see the module doc)."""
+    """Evaluates queries in a pool of worker processes over the store opened read-only (see the module doc).
+
+    The event loop talks to the workers' sockets itself: a waiter thread per query cost a GIL
+    hand-off each way, which measured as the largest share of a small query's time (docs/ARCHITECTURE.md).
+    """
 
     def __init__(self, world: World, store_path: Path, *, timeout_s: float = 10.0, workers: int = 2,
                  max_result_bytes: int = MAX_RESULT_BYTES, max_worker_rss: int = MAX_WORKER_RSS) -> None:
         self.world, self.timeout_s, self.path = world, timeout_s, str(store_path)
         self.workers, self.max_result_bytes, self.max_worker_rss = workers, max_result_bytes, max_worker_rss
-        self._idle: queue.Queue[_Worker] = queue.Queue()
+        self._idle: deque[_Worker] = deque()
+        # Queries waiting for a worker, each with the loop it waits on (tests run apps on several loops).
+        self._waiting: deque[tuple[asyncio.AbstractEventLoop, asyncio.Future[_Worker]]] = deque()
         self._closed = False
         self._all: set[_Worker] = set()  # idle and busy: close() stops every one
         self._lock = threading.Lock()
         self.killed = 0
         for _ in range(workers):
             self._start()
-        # Each waiting request holds a thread while it waits for a worker or an answer.
-        self._waiters = ThreadPoolExecutor(max_workers=max(8, 8 * workers), thread_name_prefix="sparql-wait")
 
     def _start(self) -> None:
         with self._lock:
@@ -263,47 +287,51 @@ class ProcessRunner:
                 return
             worker = _Worker(self.path)
             self._all.add(worker)
-        self._idle.put(worker)
+        self._release(worker)
 
-    def _replace(self, worker: _Worker) -> None:
+    def _release(self, worker: _Worker) -> None:
+        """Hand an idle worker to the longest-waiting query, or put it in the idle pool."""
         with self._lock:
-            self._all.discard(worker)
-        worker.kill()
-        self._start()
+            while self._waiting:
+                loop, fut = self._waiting.popleft()
+                try:
+                    loop.call_soon_threadsafe(self._deliver, fut, worker)
+                    return
+                except RuntimeError:  # that loop has closed: its query is gone
+                    continue
+            self._idle.append(worker)
 
-    def _call(self, job: QueryJob, deadline: float) -> tuple[bytes, str]:
-        try:
-            worker = self._idle.get(timeout=max(0.0, deadline - time.monotonic()))
-        except queue.Empty:
-            raise QueryTimeoutError(f"all {self.workers} query workers stayed busy for the {self.timeout_s:g} s "
-                                    "time limit; retry later") from None
-        generation = self._generation()
-        try:
-            worker.conn.send({"sparql": job.sparql, "default_graph": job.default_graph,
-                              "named_graphs": job.named_graphs, "accept": job.accept,
-                              "max_result_bytes": self.max_result_bytes,
-                              "generation": generation})
-            ready = worker.conn.poll(max(0.0, deadline - time.monotonic()))
-            reply = worker.conn.recv() if ready else None
-        except (EOFError, OSError):
-            reply = ("error", "died", "", 0)
-        if reply is None or reply[1] == "died":
-            self.killed += 1
-            threading.Thread(target=self._replace, args=(worker,), daemon=True).start()
-            if reply is None:
-                raise QueryTimeoutError(f"query exceeded the {self.timeout_s:g} s time limit; its worker was "
-                                        "stopped")
+    def _deliver(self, fut: asyncio.Future[_Worker], worker: _Worker) -> None:
+        if fut.done():  # its query timed out meanwhile
+            self._release(worker)
+        else:
+            fut.set_result(worker)
+
+    async def _acquire(self, deadline: float) -> _Worker:
+        loop = asyncio.get_running_loop()
+        with self._lock:
             if self._closed:
                 raise StoreError("the server is shutting down; retry when it is back")
-            raise StoreError("the query worker died evaluating this query; it has been replaced")
-        status, a, b, rss = reply
-        if rss > self.max_worker_rss:
-            threading.Thread(target=self._replace, args=(worker,), daemon=True).start()
-        else:
-            self._idle.put(worker)
-        if status == "ok":
-            return a, b
-        raise _ERRORS.get(a, StoreError)(b)
+            if self._idle:
+                return self._idle.popleft()
+            fut: asyncio.Future[_Worker] = loop.create_future()
+            self._waiting.append((loop, fut))
+        try:
+            return await asyncio.wait_for(fut, max(0.0, deadline - time.monotonic()))
+        except asyncio.TimeoutError:
+            raise QueryTimeoutError(f"all {self.workers} query workers stayed busy for the {self.timeout_s:g} s "
+                                    "time limit; retry later") from None
+
+    def _replace(self, worker: _Worker) -> None:
+        """Kill a worker and start another, on a thread (killing waits for the process)."""
+        with self._lock:
+            self._all.discard(worker)
+
+        def replace() -> None:
+            worker.kill()
+            self._start()
+
+        threading.Thread(target=replace, daemon=True).start()
 
     def _generation(self) -> tuple[int | None, bool]:
         """The store's write generation, and whether it is settled (no write in progress).
@@ -322,16 +350,55 @@ class ProcessRunner:
 
     async def run(self, job: QueryJob) -> tuple[bytes, str]:
         deadline = time.monotonic() + self.timeout_s
-        return await asyncio.get_running_loop().run_in_executor(self._waiters, self._call, job, deadline)
+        worker = await self._acquire(deadline)
+        message = {"sparql": job.sparql, "default_graph": job.default_graph, "named_graphs": job.named_graphs,
+                   "accept": job.accept, "max_result_bytes": self.max_result_bytes,
+                   "generation": self._generation()}
+        try:
+            reply = await asyncio.wait_for(worker.exchange(message), max(0.0, deadline - time.monotonic()))
+        except asyncio.TimeoutError:
+            reply = None
+        except (EOFError, OSError, pickle.UnpicklingError):
+            reply = ("error", "died", "", 0)
+        except BaseException:  # cancelled mid-exchange: the worker's pipe is in an unknown state
+            self._replace(worker)
+            raise
+        if reply is None or reply[1] == "died":
+            self.killed += 1
+            self._replace(worker)
+            if reply is None:
+                raise QueryTimeoutError(f"query exceeded the {self.timeout_s:g} s time limit; its worker was "
+                                        "stopped")
+            if self._closed:
+                raise StoreError("the server is shutting down; retry when it is back")
+            raise StoreError("the query worker died evaluating this query; it has been replaced")
+        status, a, b, rss = reply
+        if rss > self.max_worker_rss:
+            self._replace(worker)
+        else:
+            self._release(worker)
+        if status == "ok":
+            return a, b
+        raise _ERRORS.get(a, StoreError)(b)
 
     def close(self) -> None:
         """Stop every worker, busy ones too (their waiting requests get 503 at once)."""
         with self._lock:
             self._closed = True
             workers, self._all = self._all, set()
+            waiting, self._waiting = self._waiting, deque()
         for worker in workers:
             worker.kill()
-        self._waiters.shutdown(wait=False, cancel_futures=True)
+        for loop, fut in waiting:
+            try:
+                loop.call_soon_threadsafe(self._fail, fut)
+            except RuntimeError:
+                pass
+
+    @staticmethod
+    def _fail(fut: asyncio.Future[_Worker]) -> None:
+        if not fut.done():
+            fut.set_exception(StoreError("the server is shutting down; retry when it is back"))
 
 
 def make_runner(world: World, *, timeout_s: float, max_abandoned: int = 2, workers: int = 2,

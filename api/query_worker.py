@@ -8,8 +8,10 @@ back to the system with it.
 from __future__ import annotations
 
 import os
+import pickle
+import socket
+import struct
 import sys
-from multiprocessing.connection import Connection
 from typing import Any
 
 import pyoxigraph as ox
@@ -18,6 +20,34 @@ from semantic_twin.store import default_graph_is_union
 
 from .service_relay import SERVICE_TIMEOUT, is_relay_timeout
 from .sparql_protocol import GRAPH_TYPES, RESULT_TYPES, NotAcceptable, negotiate
+
+
+HEADER = struct.Struct("!Q")  # each message on the pipe: its length, then its pickle
+
+
+def frame(message: Any) -> bytes:
+    """One message as it goes on the pipe."""
+    body = pickle.dumps(message, protocol=pickle.HIGHEST_PROTOCOL)
+    return HEADER.pack(len(body)) + body
+
+
+def _read(sock: socket.socket, n: int) -> bytes | None:
+    """Exactly n bytes, or None once the other end has closed."""
+    buf = bytearray(n)
+    view, got = memoryview(buf), 0
+    while got < n:
+        k = sock.recv_into(view[got:])
+        if k == 0:
+            return None
+        got += k
+    return bytes(buf)
+
+
+def receive(sock: socket.socket) -> Any:
+    """The next message, or None once the server has closed the pipe."""
+    header = _read(sock, HEADER.size)
+    body = None if header is None else _read(sock, HEADER.unpack(header)[0])
+    return None if body is None else pickle.loads(body)
 
 
 class _TooLarge(Exception):
@@ -77,27 +107,26 @@ def answer(store: ox.Store, job: dict[str, Any]) -> tuple[str, Any, Any]:
         return "error", "evaluation", f"query evaluation failed ({type(exc).__name__})"
 
 
-def main(conn: Connection, path: str) -> None:
+def main(sock: socket.socket, path: str) -> None:
     """Serve jobs until the pipe closes; reopen the store whenever the writer's generation key changed."""
     store, generation = None, None
     while True:
-        try:
-            job = conn.recv()
-        except EOFError:
+        job = receive(sock)
+        if job is None:
             return
         if store is None or job["generation"] != generation:
             store = None  # the old snapshot's files are released before the new one opens
             try:
                 store = ox.Store.read_only(path)
             except OSError as exc:
-                conn.send(("error", "store", f"cannot open the store read-only: {exc}", rss_bytes()))
+                sock.sendall(frame(("error", "store", f"cannot open the store read-only: {exc}", rss_bytes())))
                 continue
             generation = job["generation"]
-        conn.send((*answer(store, job), rss_bytes()))
+        sock.sendall(frame((*answer(store, job), rss_bytes())))
 
 
 if __name__ == "__main__":  # python -m api.query_worker STORE_PATH FD (started by api.query_runner)
-    main(Connection(int(sys.argv[2])), sys.argv[1])
+    main(socket.socket(fileno=int(sys.argv[2])), sys.argv[1])
 
 
-__all__ = ["answer", "main", "rss_bytes"]
+__all__ = ["HEADER", "answer", "frame", "main", "receive", "rss_bytes"]
