@@ -9,7 +9,8 @@ or an array of them (a batch: one lock, sampled ones committed as usual); every 
 from __future__ import annotations
 
 import json
-from typing import Any
+from collections.abc import Callable
+from typing import Any, TypeVar
 
 from fastapi import APIRouter, Body, Depends, Path, Query, WebSocket, WebSocketDisconnect
 from fastapi.responses import Response
@@ -26,6 +27,7 @@ from .limits import json_body
 from .objects import home_check, json_response
 from .robot_models import RobotStateOut
 
+T = TypeVar("T")
 MAX_BATCH = 1000  # state messages in one WebSocket frame (10 s of 100 Hz telemetry)
 STATE_SCHEMA: dict[str, Any] = {
     "type": "object", "additionalProperties": False,
@@ -43,6 +45,16 @@ STATE_SCHEMA: dict[str, Any] = {
 }
 
 
+async def promptly(world: World, fn: Callable[..., T], *args: Any) -> T:
+    """fn(*args) right here on the event loop when the world is free this instant, else on the thread pool.
+
+    A short step costs less than the pool's two thread hand-offs (twin CPU at 100 Hz telemetry: ~21 % →
+    ~19 %, bench/robot_link.py), and the loop never waits behind a writer.
+    """
+    done, value = world.try_now(fn, *args)
+    return value if done else await run_in_threadpool(fn, *args)  # type: ignore[return-value]
+
+
 def robots_router(world: World, auth: Auth, *, default_home: str) -> APIRouter:
     """The robot-state routes over `world`; the WebSocket handshake needs the write right like a PUT."""
     router = APIRouter(tags=["robots"])
@@ -53,19 +65,23 @@ def robots_router(world: World, auth: Auth, *, default_home: str) -> APIRouter:
     @router.get("/homes/{home}/robots/{rid}/state", dependencies=[read], response_model=RobotStateOut,
                 response_description="the robot's state (now, or at `at`)",
                 responses=error_responses(400, 401, 403, 404, 421, 422, 429, 503))
-    def get_state(home: str = home_p, rid: str = robot_p,
-                  at: str | None = Query(None, description="RFC 3339 or epoch seconds: the state then")) -> Response:
+    async def get_state(home: str = home_p, rid: str = robot_p,
+                        at: str | None = Query(None, description="RFC 3339 or epoch seconds: the state then")) -> Response:
         """The robot's joints, base pose, time and held object (now, or `at` a past time)."""
-        return json_response(world.robot_state(home, rid, at=parse_time(at, "at") if at is not None else None).as_dict())
+        if at is not None:  # a history lookup may load the home's history first: on the pool
+            state = await run_in_threadpool(lambda: world.robot_state(home, rid, at=parse_time(at, "at")))
+        else:
+            state = await promptly(world, world.robot_state, home, rid)
+        return json_response(state.as_dict())
 
     @router.put("/homes/{home}/robots/{rid}/state", dependencies=[write, Depends(json_body)],
                 response_model=RobotStateOut, response_description="the robot's state after the message",
                 responses=error_responses(400, 401, 403, 404, 413, 415, 421, 422, 429, 503),
                 openapi_extra={"requestBody": {"content": {"application/json": {"schema": STATE_SCHEMA, "example": {
                     "joints": {"torso_lift_joint": 0.2, "arm_1_joint": 0.5}, "base": {"x": 3.3, "y": -2.0}}}}}})
-    def put_state(body: Any = Body(...), home: str = home_p, rid: str = robot_p) -> Response:
+    async def put_state(body: Any = Body(...), home: str = home_p, rid: str = robot_p) -> Response:
         """Set some of the robot's joints, its base pose and the time; geometry and the held object follow."""
-        return json_response(world.set_robot_state(home, rid, body).as_dict())
+        return json_response((await promptly(world, world.set_robot_state, home, rid, body)).as_dict())
 
     @router.websocket("/homes/{home}/robots/{rid}/state/ws")
     async def state_ws(websocket: WebSocket, home: str, rid: str) -> None:
@@ -90,12 +106,9 @@ def robots_router(world: World, auth: Auth, *, default_home: str) -> APIRouter:
                     if len(messages) > MAX_BATCH:
                         raise InvalidRobotStateError(f"a frame holds at most {MAX_BATCH} state messages, "
                                                      f"not {len(messages)}")
-                    # One message is applied right here when the world is free this instant: the pool's two
-                    # thread hand-offs cost more than the step (twin CPU at 100 Hz: ~21 % → ~19 %, bench/
-                    # robot_link.py). Batches, and a busy world, go to the pool so the loop never waits long.
-                    states = world.try_set_robot_states(home, rid, messages) if len(messages) == 1 else None
-                    if states is None:
-                        states = await run_in_threadpool(world.set_robot_states, home, rid, messages)
+                    # Batches go to the pool: a long one must not hold the loop.
+                    states = (await promptly(world, world.set_robot_states, home, rid, messages) if len(messages) == 1
+                              else await run_in_threadpool(world.set_robot_states, home, rid, messages))
                     reply: dict[str, Any] = {"applied": len(states), "time": states[-1].time if states else None}
                 except ValueError as exc:
                     reply = {**error_body("InvalidJSON", str(exc)), "status": 400}

@@ -13,7 +13,7 @@ import time as _time
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from functools import cached_property
-from typing import Any
+from typing import Any, TypeVar
 
 
 from .errors import InvalidTimeError, UnknownObjectError
@@ -23,6 +23,8 @@ from .history import History, compact
 from .live import LiveHome, check_robot, flips, initial_state, resume, step
 from .objects import TwinObject
 from .robot_state import JointTable, RobotState, StateUpdate, parse_message
+
+T = TypeVar("T")
 
 DEFAULT_ROBOT_HISTORY_HZ = 10.0
 # A sample is due a little before a full period has passed, so a source at exactly the history rate
@@ -129,16 +131,18 @@ class LiveTwin:
             finally:
                 self._flush_telemetry(self._home(home))
 
-    def try_set_robot_states(self, home: str, robot: str,
-                             messages: Sequence[Mapping[str, Any]]) -> list[RobotState] | None:
-        """`set_robot_states` if the embedded store's world is free this instant, else None (nothing done)."""
+    def try_now(self, fn: Callable[..., T], *args: Any) -> tuple[bool, T | None]:
+        """(True, fn(*args)) if the embedded store's world is free this instant, else (False, None): never waits.
+
+        For callers on an event loop: a call that would wait for a writer must go to a thread instead.
+        """
         if self.store.generation is None or not self._lock.acquire(blocking=False):
-            return None
+            return False, None
         try:
             if not self.store.write_lock.acquire(blocking=False):
-                return None
+                return False, None
             try:
-                return self.set_robot_states(home, robot, messages)
+                return True, fn(*args)
             finally:
                 self.store.write_lock.release()
         finally:

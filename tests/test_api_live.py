@@ -264,3 +264,20 @@ def test_a_batch_over_the_websocket_is_applied_in_order_with_its_samples_or_refu
     assert len(samples) >= 3 and [e.seq for e in world.events(H, after=before)] == [e.seq for e in samples]
     between = samples[1].time + 0.005
     assert world.at(H, between).robot_state(H, "tiago") == samples[1].robots["tiago"]
+
+
+def test_a_state_put_behind_a_busy_world_waits_off_the_event_loop(served: tuple[str, World]) -> None:
+    """While a writer holds the world, a state PUT waits on the pool: the server answers other requests meanwhile,
+    and the PUT lands once the writer is done."""
+    url, world = served
+    answers: list[httpx.Response] = []
+    with world._lock:  # a long write in progress
+        t = threading.Thread(target=lambda: answers.append(httpx.put(
+            f"{url}/homes/{H}/robots/tiago/state", json={"joints": {"head_1_joint": 0.25}}, headers=AUTH, timeout=30)))
+        t.start()
+        time.sleep(0.3)
+        assert httpx.get(f"{url}/health", timeout=5).status_code == 200  # the loop is not stuck behind the lock
+        assert not answers
+    t.join(30)
+    assert answers and answers[0].status_code == 200, answers
+    assert world.robot_state(H, "tiago").joints["head_1_joint"] == pytest.approx(0.25)
