@@ -8,6 +8,9 @@ seconds with `--clients` concurrent keep-alive clients:
   sparql-heated   SELECT ?o ?h WHERE { ?o :canBeHeatedBy ?h } via our /sparql, default-graph-uri = the home graph
   oxigraph-heated the same query at oxigraph serve's /query, default-graph-uri = the home graph,
                   on the same triples (the home graphs dumped to N-Quads and `oxigraph load`ed)
+  floor-query     the same query evaluated in a bare ASGI app on the same uvicorn (bench/asgi_floor.py):
+                  pyoxigraph in the server process, no auth, guard, time limit or worker process
+  floor-fixed     that app answering its first result again without evaluating: the HTTP stack alone
 
 Both servers run as separate processes bound to 127.0.0.1; the load generator is one process of
 `--clients` threads using http.client (so client overhead is the same for both servers). Every
@@ -150,7 +153,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--clients", type=int, default=8, help="concurrent clients (default 8)")
     ap.add_argument("--objects", type=int, default=10000, help="size of the synthetic home (0: paper lab only)")
     ap.add_argument("--no-oxigraph", action="store_true", help="skip the oxigraph serve comparison")
-    ap.add_argument("--workloads", default="rest-heatable,sparql-heated,oxigraph-heated")
+    ap.add_argument("--workloads", default="rest-heatable,sparql-heated,oxigraph-heated,floor-query,floor-fixed")
     ap.add_argument("--data", type=Path, default=None, help="reuse/keep the data directory")
     ap.add_argument("--json", type=Path, default=None, help="write the results here")
     args = ap.parse_args(argv)
@@ -181,6 +184,16 @@ def main(argv: list[str] | None = None) -> int:
                     [oxigraph_exe(), "serve", "--location", str(oxdir), "--bind", f"127.0.0.1:{ox_port}"],
                     stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
                 wait_up(ox_port, "/query?query=ASK%7B%7D", procs[-1])
+            floor_ports = {}
+            for mode in ("query", "fixed"):
+                if f"floor-{mode}" in workloads:
+                    floor_ports[mode] = port = free_port()
+                    procs.append(subprocess.Popen(
+                        [sys.executable, "-m", "uvicorn", "asgi_floor:app", "--port", str(port), "--host", "127.0.0.1",
+                         "--log-level", "warning", "--no-access-log", "--http", "h11"],
+                        cwd=ROOT / "bench", env={**os.environ, "FLOOR_STORE": str(data / "store"), "FLOOR_MODE": mode},
+                        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+                    wait_up(port, "/?query=ASK%7B%7D", procs[-1])
             results = []
             for home in homes:
                 plan = []
@@ -193,6 +206,9 @@ def main(argv: list[str] | None = None) -> int:
                         rows_sparql))
                 if ox_port is not None:
                     plan.append(("oxigraph-heated", Load(ox_port, "GET", "/query?" + urlencode(
+                        {"query": HEATED, "default-graph-uri": home_iri(home)}), None, ACCEPT_JSON), rows_sparql))
+                for mode, port in floor_ports.items():
+                    plan.append((f"floor-{mode}", Load(port, "GET", "/?" + urlencode(
                         {"query": HEATED, "default-graph-uri": home_iri(home)}), None, ACCEPT_JSON), rows_sparql))
                 for name, load, check in plan:
                     r = load.run(args.clients, args.duration, check)
@@ -220,10 +236,10 @@ def main(argv: list[str] | None = None) -> int:
             goal = 0.8 if home == "paper_lab" else 1.0  # issue 10's targets
             print(f"\n/sparql vs oxigraph serve throughput on {home}: {ratios[home]:.2f}x (target >= {goal:g}) — "
                   f"{'met' if ratios[home] >= goal else 'MISSED'}")
-            rest = by.get((home, "rest-heatable"))
-            if rest:  # an in-memory filter behind the same HTTP stack: what any route of ours can reach
-                print(f"rest-heatable (no SPARQL) vs oxigraph serve on {home}: "
-                      f"{rest['throughput_rps'] / theirs['throughput_rps']:.2f}x")
+            for other in ("rest-heatable", "floor-query", "floor-fixed"):
+                r = by.get((home, other))
+                if r:  # what a route with less behind it reaches on the same HTTP stack
+                    print(f"{other} vs oxigraph serve on {home}: {r['throughput_rps'] / theirs['throughput_rps']:.2f}x")
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps({"bench": "api", "clients": args.clients, "duration_s": args.duration,

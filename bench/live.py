@@ -8,7 +8,8 @@ Parts:
          every joint (48) stream over one WebSocket for --seconds while the held cup follows the hand, and
          5 SSE subscribers time each event from the message's own timestamp (= send time, same clock);
          beside it: the same change seen by polling GET /objects/cup every 100 ms.
-  put    PUT …/state then GET …/state until it shows the new time; beside it: PATCH /objects then GET.
+  put    PUT …/state then GET …/state until it shows the new time; beside it: PATCH /objects then GET
+         (after 10 untimed round trips; this client's garbage collector is off while it times, as timeit does).
   moves  durable world.move on a 10k-object home (on disk), each appending its event in the same update.
   at     a 10k-object home with 100k events of history: World.at(home, t).objects(affordance=Pickable)
          and .objects() at random times; beside it: the same query on the live twin.
@@ -17,6 +18,7 @@ Parts:
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import math
 import os
@@ -190,6 +192,11 @@ def bench_put(samples: int) -> list[dict[str, Any]]:
         try:
             put_get, patch_get = [], []
             with httpx.Client(base_url=server.url, headers={"Authorization": f"Bearer {TOKEN}"}) as http:
+                for _ in range(10):  # untimed: the first state message loads the robot model (~1 s)
+                    http.put(f"/homes/{H}/robots/tiago/state", json={"joints": {}}).raise_for_status()
+                    http.get(f"/homes/{H}/objects")
+                # This client's own collector is off while it times, as timeit does: its pauses are not the server's.
+                gc.disable()
                 base = time.time()
                 for k in range(samples):
                     t = base + k * 0.001
@@ -206,6 +213,7 @@ def bench_put(samples: int) -> list[dict[str, Any]]:
                                ).raise_for_status()
                     http.get(f"/homes/{H}/objects")
                     patch_get.append((time.perf_counter() - t0) * 1000)
+                gc.enable()
         finally:
             server.stop()
     return [row("put", "PUT …/state → visible in GET, p50", pct(put_get, 50), "ms", ""),

@@ -3,6 +3,7 @@
 For each runner, over the paper lab in an on-disk store (as `serve` runs it):
 
   ask_ms          median latency of 50 small SELECTs (home = paper_lab), idle server
+  qps_8           small SELECTs answered per second with 8 in flight at once, for 3 s
   recover_s       4 runaway COUNT(*) two-pattern cross joins sent at once (limit `--timeout`); then a small query is
                   sent every 50 ms: seconds from the runaways' 503s until the first 200
   rss_before_mb   resident memory of the server and its workers before 8 concurrent cross joins
@@ -43,9 +44,7 @@ def _rss_mb(pids: list[int]) -> float:
 
 def _pids(runner: object) -> list[int]:
     pids = [os.getpid()]
-    idle = getattr(runner, "_idle", None)
-    if idle is not None:
-        pids += [w.proc.pid for w in list(idle.queue)]
+    pids += [w.proc.pid for w in list(getattr(runner, "_all", ()))]  # the process runner's workers
     return pids
 
 
@@ -71,6 +70,20 @@ def measure(kind: str, world: World, timeout_s: float) -> dict[str, float | str]
         run(SMALL)
         lat.append((time.perf_counter() - t) * 1e3)
 
+    async def concurrent(clients: int, seconds: float) -> float:
+        done, stop_at = [0], time.monotonic() + seconds
+
+        async def client() -> None:
+            while time.monotonic() < stop_at:
+                await runner.run(SMALL)
+                done[0] += 1
+
+        t0 = time.monotonic()
+        await asyncio.gather(*(client() for _ in range(clients)))
+        return done[0] / (time.monotonic() - t0)
+
+    qps = loop.run_until_complete(concurrent(8, 3.0))
+
     async def burst(n: int) -> list[str]:
         out = await asyncio.gather(*(runner.run(RUNAWAY) for _ in range(n)), return_exceptions=True)
         return [type(r).__name__ for r in out]
@@ -88,7 +101,7 @@ def measure(kind: str, world: World, timeout_s: float) -> dict[str, float | str]
     after = _rss_mb(_pids(runner))
     runner.close()
     loop.close()
-    return {"runner": kind, "ask_ms": round(statistics.median(lat), 2), "recover_s": round(recover, 2),
+    return {"runner": kind, "ask_ms": round(statistics.median(lat), 2), "qps_8": round(qps), "recover_s": round(recover, 2),
             "rss_before_mb": round(before), "rss_after_mb": round(after)}
 
 
@@ -102,9 +115,11 @@ def main() -> None:
         world.load_bundled_scene("paper_lab")
         rows = [measure(kind, world, args.timeout) for kind in ("process", "thread")]
         world.close()
-    print(f"{'runner':8} {'ask_ms':>7} {'recover_s':>10} {'rss_before_mb':>14} {'rss_after_mb':>13}")
+    print(f"load average {os.getloadavg()[0]:.2f}")
+    print(f"{'runner':8} {'ask_ms':>7} {'qps_8':>6} {'recover_s':>10} {'rss_before_mb':>14} {'rss_after_mb':>13}")
     for r in rows:
-        print(f"{r['runner']:8} {r['ask_ms']:>7} {r['recover_s']:>10} {r['rss_before_mb']:>14} {r['rss_after_mb']:>13}")
+        print(f"{r['runner']:8} {r['ask_ms']:>7} {r['qps_8']:>6} {r['recover_s']:>10} {r['rss_before_mb']:>14} "
+              f"{r['rss_after_mb']:>13}")
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps({"timeout_s": args.timeout, "rows": rows}, indent=2))
