@@ -317,8 +317,9 @@ class ProcessRunner:
             fut: asyncio.Future[_Worker] = loop.create_future()
             self._waiting.append((loop, fut))
         try:
-            return await asyncio.wait_for(fut, max(0.0, deadline - time.monotonic()))
-        except asyncio.TimeoutError:
+            async with asyncio.timeout(max(0.0, deadline - time.monotonic())):
+                return await fut
+        except TimeoutError:
             raise QueryTimeoutError(f"all {self.workers} query workers stayed busy for the {self.timeout_s:g} s "
                                     "time limit; retry later") from None
 
@@ -355,8 +356,9 @@ class ProcessRunner:
                    "accept": job.accept, "max_result_bytes": self.max_result_bytes,
                    "generation": self._generation()}
         try:
-            reply = await asyncio.wait_for(worker.exchange(message), max(0.0, deadline - time.monotonic()))
-        except asyncio.TimeoutError:
+            async with asyncio.timeout(max(0.0, deadline - time.monotonic())):  # no task per query, as wait_for makes
+                reply = await worker.exchange(message)
+        except TimeoutError:
             reply = None
         except (EOFError, OSError, pickle.UnpicklingError):
             reply = ("error", "died", "", 0)
