@@ -9,6 +9,7 @@ move-one-object update, on the same triples in every engine:
   Q4  (selective) heating appliances that are receptacles, in the room of one given object
 
 Engines: `kb` (World API on `World.open(dir)`), `kb-sparql` (the same world's `world.query`),
+`kb-http` (the same store behind `semantic-twin serve`: GET /sparql?home=, JSON results read by the client),
 `owlready2` (its native SPARQL on a SQLite file holding an export of our home + ontology graphs)
 and `rdflib` (in-memory Graph, small sizes only). Every engine must return the same rows.
 
@@ -25,6 +26,7 @@ import io
 import json
 import os
 import statistics
+import subprocess
 import sys
 import tempfile
 import time
@@ -32,11 +34,13 @@ from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
+from urllib.parse import urlencode
 
 import pyoxigraph as ox
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-sys.path.insert(0, str(Path(__file__).resolve().parent))
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "bench"))
 
 from semantic_twin.codec import ONTOLOGY_GRAPH, XSD_DOUBLE, home_iri, object_iri  # noqa: E402
 from semantic_twin.ontology import H, Ontology  # noqa: E402
@@ -240,6 +244,43 @@ class Rdflib(Engine):
         self.graph.update(move_update(self.home, x))
 
 
+class KbHttp(Engine):
+    """The same store behind `semantic-twin serve --data DIR`: each query a GET /sparql?home= on one keep-alive
+    connection, its JSON results parsed into rows here (what a SPARQL client does)."""
+
+    name = "kb-http"
+
+    def __init__(self, data: Path, home: str) -> None:
+        import http.client
+
+        from processes import free_port, wait_up
+
+        self.home, self.texts = home, sparql_texts(home)
+        self.port = free_port()
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "semantic_twin.app.cli", "serve", "--data", str(data), "--port", str(self.port),
+             "--token", "bench"], cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        wait_up(self.port, "/health", self.proc)
+        self.conn = http.client.HTTPConnection("127.0.0.1", self.port, timeout=120)
+
+    def query(self, q: str) -> list[Row]:
+        self.conn.request("GET", "/sparql?" + urlencode({"query": self.texts[q], "home": self.home}),
+                          headers={"Accept": "application/sparql-results+json", "Authorization": "Bearer bench"})
+        r = self.conn.getresponse()
+        body = r.read()
+        if r.status != 200:
+            raise RuntimeError(f"/sparql {q}: HTTP {r.status}: {body[:300]!r}")
+        doc = json.loads(body)
+        names = doc["head"]["vars"]
+        return [tuple(b[n]["value"] if n in b else None for n in names) for b in doc["results"]["bindings"]]
+
+    def close(self) -> None:
+        from processes import stop
+
+        self.conn.close()
+        stop(self.proc)
+
+
 # --- one size ----------------------------------------------------------------------------------
 
 def export_nt(world: World, home: str) -> bytes:
@@ -342,6 +383,7 @@ def run_size(size: int, args: argparse.Namespace, onto: Ontology, tmp: Path) -> 
         results += res
 
     check_same(answers, size)
+    kb_answers = answers["kb"]
 
     moves = args.moves
     results.append(bench_move(kb, size, moves, args.budget, x0))
@@ -352,6 +394,14 @@ def run_size(size: int, args: argparse.Namespace, onto: Ontology, tmp: Path) -> 
 
     owl.close()
     world.close()
+    if not args.no_http:  # the server opens the store the world has just closed
+        web = KbHttp(tmp / f"kb{size}", HOME)
+        try:
+            res, answers = bench_queries(web, size, args.repeat, args.budget)
+            results += res
+            check_same({"kb": kb_answers, "kb-http": answers}, size)
+        finally:
+            web.close()
     add_ratios(results)
     return results
 
@@ -396,7 +446,7 @@ def targets(results: list[Result]) -> list[str]:
     by = {(r.engine, r.objects, r.query): r for r in results}
     sizes = sorted({r.objects for r in results})
     mid = 10000 if 10000 in sizes else sizes[-1]
-    for eng in ("kb", "kb-sparql"):
+    for eng in ("kb", "kb-sparql", "kb-http"):
         for q in QUERY_NAMES:
             r, o = by.get((eng, mid, q)), by.get(("owlready2", mid, q))
             if r and o:
@@ -432,6 +482,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--move-only", action="store_true", help="only load the homes and time world.move")
     ap.add_argument("--move-repeats", type=int, default=3, help="with --move-only: move runs per size")
+    ap.add_argument("--no-http", action="store_true", help="skip the kb-http engine (/sparql of semantic-twin serve)")
     ap.add_argument("--json", type=Path, help="write the rows as a JSON list here")
     args = ap.parse_args(argv)
     sizes = [int(s) for s in args.sizes.split(",") if s.strip()]
