@@ -172,16 +172,13 @@ class KbSparql(Engine):
         self.texts = sparql_texts(home)
 
     def query(self, q: str) -> list[Row]:
-        res = self.world.query(self.texts[q], home=self.home)
-        names = [v.value for v in res.variables]
-        return [tuple(_term(s[n]) for n in names) for s in res]
+        # A solution's terms by position, in the SELECT order: reading them by variable name cost
+        # more than the query at 10k (pyoxigraph resolves each name per row: 17 ms of Q1's 42 ms).
+        return [tuple([None if t is None else t.value for t in s])
+                for s in self.world.query(self.texts[q], home=self.home)]
 
     def move(self, x: float) -> None:
         self.world.sparql_update(move_update(self.home, x), home=self.home)
-
-
-def _term(t: Any) -> str | None:
-    return None if t is None else t.value
 
 
 class Owlready(Engine):
@@ -201,7 +198,7 @@ class Owlready(Engine):
         self.texts = sparql_texts(home)
 
     def query(self, q: str) -> list[Row]:
-        return [tuple(_owl_term(v) for v in row) for row in self.world.sparql(self.texts[q])]
+        return [tuple([_owl_term(v) for v in row]) for row in self.world.sparql(self.texts[q])]
 
     def move(self, x: float) -> None:
         with self.onto:  # owlready2 adds the inserted triples to the ontology of the `with` block
@@ -234,7 +231,7 @@ class Rdflib(Engine):
         self.texts = sparql_texts(home)
 
     def query(self, q: str) -> list[Row]:
-        return [tuple(None if v is None else str(v) for v in row) for row in self.graph.query(self.texts[q])]
+        return [tuple([None if v is None else str(v) for v in row]) for row in self.graph.query(self.texts[q])]
 
     def move(self, x: float) -> None:
         self.graph.update(move_update(self.home, x))
