@@ -5,6 +5,7 @@ from __future__ import annotations
 import threading
 import time
 import uuid
+from concurrent.futures import ThreadPoolExecutor
 from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
 from typing import Any
@@ -95,11 +96,18 @@ class HomeCatalog:
             # Leftovers of an interrupted load (no revision triple) are dropped first; the bulk
             # loader is safe here because the home only counts as present once its revision lands.
             self.store.update(f"DROP SILENT GRAPH <{g}>")
-            self.store.load("\n".join(home_ntriples(state)).encode(), ox.RdfFormat.N_TRIPLES, g, atomic=False)
+            data = "\n".join(home_ntriples(state)).encode()
+            created = Event(1, time.time(), "create", dict(state.objects))
+            # The store's load runs without the GIL: the creation event's JSON of every object is built
+            # meanwhile on this thread (at 30k objects 2.4 s of a 14.6 s load were that JSON).
+            with ThreadPoolExecutor(1, thread_name_prefix="home-load") as pool:
+                loading = pool.submit(self.store.load, data, ox.RdfFormat.N_TRIPLES, g, atomic=False)
+                try:
+                    _, ev_insert = event_quads(home, [created], None, (1, created.time), {}, {})
+                finally:
+                    loading.result()
             # The revision triple is written last: a home without one is an interrupted load. The creation
             # event (every object) goes in the same update, so a home never exists without its history.
-            created = Event(1, time.time(), "create", dict(state.objects))
-            _, ev_insert = event_quads(home, [created], None, (1, created.time), {}, {})
             self.store.update(f"DROP SILENT GRAPH <{events_graph(home)}> ;\n"
                               f'INSERT DATA {{ GRAPH <{g}> {{ <{g}> <{codec.REVISION}> "{state.revision}" }} {ev_insert} }}')
             self._homes[home] = state
