@@ -9,7 +9,8 @@ Parts:
          5 SSE subscribers time each event from the message's own timestamp (= send time, same clock);
          beside it: the same change seen by polling GET /objects/cup every 100 ms.
   put    PUT …/state then GET …/state until it shows the new time; beside it: PATCH /objects then GET
-         (after 10 untimed round trips; this client's garbage collector is off while it times, as timeit does).
+         (one keep-alive http.client connection, after 10 untimed round trips; its garbage collector is off
+         while it times, as timeit does).
   moves  durable world.move on a 10k-object home (on disk), each appending its event in the same update.
   at     a 10k-object home with 100k events of history: World.at(home, t).objects(affordance=Pickable)
          and .objects() at random times; beside it: the same query on the live twin.
@@ -19,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import gc
+import http.client
 import json
 import math
 import os
@@ -186,34 +188,56 @@ def poll_latency(url: str, samples: int = 40) -> list[float]:
     return out
 
 
+class Keepalive:
+    """One keep-alive http.client connection with the token: the lightest client, as bench/api.py uses.
+
+    httpx adds ~1 ms of its own per request here (PUT+GET p50 5.1-5.8 against 3.1-3.5 ms, load 2.3), which is
+    the client's cost, not the twin's.
+    """
+
+    def __init__(self, port: int) -> None:
+        self.conn = http.client.HTTPConnection("127.0.0.1", port, timeout=30)
+
+    def call(self, method: str, path: str, body: Any = None) -> Any:
+        headers = {"Authorization": f"Bearer {TOKEN}"}
+        data = None
+        if body is not None:
+            data, headers["Content-Type"] = json.dumps(body), "application/json"
+        self.conn.request(method, path, body=data, headers=headers)
+        r = self.conn.getresponse()
+        answer = r.read()
+        if r.status != 200:
+            raise RuntimeError(f"{method} {path}: HTTP {r.status}: {answer[:300]!r}")
+        return json.loads(answer)
+
+
 def bench_put(samples: int) -> list[dict[str, Any]]:
     with tempfile.TemporaryDirectory() as tmp:
         server = Server(Path(tmp) / "data")
         try:
             put_get, patch_get = [], []
-            with httpx.Client(base_url=server.url, headers={"Authorization": f"Bearer {TOKEN}"}) as http:
-                for _ in range(10):  # untimed: the first state message loads the robot model (~1 s)
-                    http.put(f"/homes/{H}/robots/tiago/state", json={"joints": {}}).raise_for_status()
-                    http.get(f"/homes/{H}/objects")
-                # This client's own collector is off while it times, as timeit does: its pauses are not the server's.
-                gc.disable()
-                base = time.time()
-                for k in range(samples):
-                    t = base + k * 0.001
-                    t0 = time.perf_counter()
-                    http.put(f"/homes/{H}/robots/tiago/state",
-                             json={"time": t, "joints": {"head_1_joint": 0.001 * (k % 500)}}).raise_for_status()
-                    got = http.get(f"/homes/{H}/robots/tiago/state").json()
-                    put_get.append((time.perf_counter() - t0) * 1000)
-                    assert got["time"] == t
-                for k in range(samples):
-                    t0 = time.perf_counter()
-                    http.patch(f"/homes/{H}/objects/tiago",
-                               json={"pose": {"x": 3.34 + 0.0001 * (k % 100), "y": -1.97, "yaw": -1.5707963267948966}}
-                               ).raise_for_status()
-                    http.get(f"/homes/{H}/objects")
-                    patch_get.append((time.perf_counter() - t0) * 1000)
-                gc.enable()
+            http = Keepalive(server.port)
+            state, objects = f"/homes/{H}/robots/tiago/state", f"/homes/{H}/objects"
+            for _ in range(10):  # untimed: the first state message loads the robot model (~1 s)
+                http.call("PUT", state, {"joints": {}})
+                http.call("GET", objects)
+            # This client's own collector is off while it times, as timeit does: its pauses are not the server's.
+            gc.disable()
+            base = time.time()
+            for k in range(samples):
+                t = base + k * 0.001
+                t0 = time.perf_counter()
+                http.call("PUT", state, {"time": t, "joints": {"head_1_joint": 0.001 * (k % 500)}})
+                got = http.call("GET", state)
+                put_get.append((time.perf_counter() - t0) * 1000)
+                assert got["time"] == t
+            for k in range(samples):
+                t0 = time.perf_counter()
+                http.call("PATCH", f"{objects}/tiago",
+                          {"pose": {"x": 3.34 + 0.0001 * (k % 100), "y": -1.97, "yaw": -1.5707963267948966}})
+                http.call("GET", objects)
+                patch_get.append((time.perf_counter() - t0) * 1000)
+            gc.enable()
         finally:
             server.stop()
     return [row("put", "PUT …/state → visible in GET, p50", pct(put_get, 50), "ms", ""),
