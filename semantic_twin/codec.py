@@ -4,14 +4,14 @@ from __future__ import annotations
 
 import math
 from collections import defaultdict
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
 import pyoxigraph as ox
 
 from .errors import InvalidStateError, SceneError, TwinError, UnknownClassError
-from .objects import Pose, Size, TwinObject, check_id, check_mass
+from .objects import Pose, Relations, Size, TwinObject, check_id, check_mass
 from .ontology import BOOLEAN_STATES, ENUM_STATES, FLOAT_STATES, H, OWL, RDF_TYPE, RDFS, Ontology, Term
 
 HOME_NS = "https://w3id.org/semantic-twin/home/"
@@ -118,35 +118,68 @@ def home_facts(home: str, label: str | None) -> list[tuple[str, str, str]]:
     return out
 
 
-def object_facts(home: str, o: TwinObject, extra: frozenset[Fact] = frozenset()) -> frozenset[Fact]:
-    """Every fact the store holds about one object: type closure, geometry, states, derived relations."""
-    facts: list[Fact] = [(_T, f"<{H}{t}>") for t in o.types]
-    facts += [(_POSE[k], _double(getattr(o.pose, k))) for k in ("x", "y", "z", "yaw")]
-    facts += [(_SIZE[k], _double(getattr(o.size, k))) for k in ("x", "y", "z")]
-    if o.label:
-        facts.append((_LABEL, _literal(o.label)))
-    if o.mass_kg is not None:
-        facts.append((_MASS, _double(o.mass_kg)))
-    if o.material:
-        facts.append((_MATERIAL, f"<{H}{o.material}>"))
-    for name, value in o.state.items():
+def _state_facts(home: str, state: Mapping[str, Any]) -> list[Fact]:
+    facts = []
+    for name, value in state.items():
         if name in BOOLEAN_STATES:
             facts.append((_STATE[name], _bool(value)))
         elif name in FLOAT_STATES:
             facts.append((_STATE[name], _double(value)))
         else:
             facts.append((_STATE[name], f"<{H}{value}>"))
-    if o.room:
-        facts.append((_ROOM, f"<{object_iri(home, o.room)}>"))
-    r = o.relations
-    if r.on_top_of:
-        facts.append((_ON, f"<{object_iri(home, r.on_top_of)}>"))
+    return facts
+
+
+def _relation_facts(home: str, r: Relations) -> list[Fact]:
+    facts = [(_ON, f"<{object_iri(home, r.on_top_of)}>")] if r.on_top_of else []
     if r.inside:
         facts.append((_IN, f"<{object_iri(home, r.inside)}>"))
-    facts += [(_NEAR, f"<{object_iri(home, n)}>") for n in r.near]
-    facts += [(_HEATED, f"<{object_iri(home, n)}>") for n in o.heated_by]
-    facts += [(_COOLED, f"<{object_iri(home, n)}>") for n in o.cooled_by]
+    return facts + [(_NEAR, f"<{object_iri(home, n)}>") for n in r.near]
+
+
+# An object's facts by the field of TwinObject they encode, each field's under predicates of its own, and
+# whether equal values always encode alike (not so for floats: 0.0 == -0.0). A change re-encodes only the
+# fields it replaced (`changed_facts`).
+_FIELD_FACTS: tuple[tuple[str, bool, Callable[[str, Any], list[Fact]]], ...] = (
+    ("types", True, lambda home, types: [(_T, f"<{H}{t}>") for t in types]),
+    ("pose", False, lambda home, p: [(_POSE["x"], _double(p.x)), (_POSE["y"], _double(p.y)),
+                                     (_POSE["z"], _double(p.z)), (_POSE["yaw"], _double(p.yaw))]),
+    ("size", False, lambda home, s: [(_SIZE["x"], _double(s.x)), (_SIZE["y"], _double(s.y)),
+                                     (_SIZE["z"], _double(s.z))]),
+    ("label", True, lambda home, label: [(_LABEL, _literal(label))] if label else []),
+    ("mass_kg", False, lambda home, mass: [(_MASS, _double(mass))] if mass is not None else []),
+    ("material", True, lambda home, material: [(_MATERIAL, f"<{H}{material}>")] if material else []),
+    ("state", False, _state_facts),
+    ("room", True, lambda home, room: [(_ROOM, f"<{object_iri(home, room)}>")] if room else []),
+    ("relations", True, _relation_facts),
+    ("heated_by", True, lambda home, ids: [(_HEATED, f"<{object_iri(home, n)}>") for n in ids]),
+    ("cooled_by", True, lambda home, ids: [(_COOLED, f"<{object_iri(home, n)}>") for n in ids]),
+)
+
+
+def object_facts(home: str, o: TwinObject, extra: frozenset[Fact] = frozenset()) -> frozenset[Fact]:
+    """Every fact the store holds about one object: type closure, geometry, states, derived relations."""
+    facts: list[Fact] = []
+    for name, _, encode in _FIELD_FACTS:
+        facts += encode(home, getattr(o, name))
     return frozenset(facts) | extra
+
+
+def changed_facts(home: str, old: TwinObject, new: TwinObject) -> tuple[set[Fact], set[Fact]]:
+    """The facts of `old` that `new` has not, and those of `new` that `old` has not (extras aside).
+
+    Only the fields whose values differ are encoded: a move re-encodes its pose and relations, not the object.
+    """
+    gone: set[Fact] = set()
+    added: set[Fact] = set()
+    for name, exact, encode in _FIELD_FACTS:
+        a, b = getattr(old, name), getattr(new, name)
+        if a is b or (exact and a == b):
+            continue
+        before, after = set(encode(home, a)), set(encode(home, b))
+        gone |= before - after
+        added |= after - before
+    return gone, added
 
 
 @dataclass

@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from .. import codec
-from ..codec import Fact, Rooms, object_facts, object_iri
+from ..codec import Fact, Rooms, changed_facts, object_facts, object_iri
 from ..objects import TwinObject
 from ..relations import SpatialIndex
 from ..robot_parts import RobotParts
@@ -27,22 +27,11 @@ class HomeState:
     _by_type: dict[str, set[str]] | None = None
     # The embedded store's write counter when this image was last known current (not pickled).
     seen_generation: int | None = None
-    # The facts of the objects written last, by id: a move diffs its object's old facts without re-encoding them.
-    _facts: dict[str, tuple[TwinObject, frozenset[Fact], frozenset[Fact]]] = field(default_factory=dict)
     # The live robots' part boxes ("<robot>/<part>"), posed from their states (not pickled: re-posed on load).
     parts: RobotParts = field(default_factory=RobotParts)
 
     def __getstate__(self) -> dict[str, Any]:
-        return {**self.__dict__, "seen_generation": None, "_facts": {}, "parts": RobotParts()}
-
-    def facts_of(self, o: TwinObject, extra: frozenset[Fact]) -> frozenset[Fact]:
-        """The facts of object `o` of this home with its `extra` facts (remembered for its next change)."""
-        hit = self._facts.get(o.id)
-        if hit is not None and hit[0] is o and hit[1] == extra:
-            return hit[2]
-        facts = object_facts(self.id, o, extra)
-        self._facts[o.id] = (o, extra, facts)
-        return facts
+        return {**self.__dict__, "seen_generation": None, "parts": RobotParts()}
 
     def ids_of_type(self, cls: str) -> set[str]:
         """Ids of the objects whose type closure holds `cls` (index built on first use, then maintained)."""
@@ -129,10 +118,16 @@ def fact_diff(state: HomeState, new: Mapping[str, TwinObject | None],
         old = state.objects.get(oid)
         extra_old = state.extras.get(oid, frozenset())
         extra_new = new_extras.get(oid, extra_old)
-        before = state.facts_of(old, extra_old) if old is not None else frozenset()
-        after = state.facts_of(obj, extra_new) if obj is not None else frozenset()
-        deletes += [f"{s} {p} {v} ." for p, v in before - after]
-        inserts += [f"{s} {p} {v} ." for p, v in after - before]
+        if old is not None and obj is not None and extra_new == extra_old:
+            # (old facts | extra) - (new facts | extra) is (old facts - new facts) - extra, and the reverse.
+            gone, added = changed_facts(state.id, old, obj)
+            gone, added = gone - extra_old, added - extra_old
+        else:
+            before = object_facts(state.id, old, extra_old) if old is not None else frozenset()
+            after = object_facts(state.id, obj, extra_new) if obj is not None else frozenset()
+            gone, added = before - after, after - before
+        deletes += [f"{s} {p} {v} ." for p, v in gone]
+        inserts += [f"{s} {p} {v} ." for p, v in added]
     return deletes, inserts
 
 
@@ -145,7 +140,6 @@ def apply_to_image(state: HomeState, new: Mapping[str, TwinObject | None],
         if obj is None:
             state.objects.pop(oid, None)
             state.extras.pop(oid, None)
-            state._facts.pop(oid, None)
         else:
             state.objects[oid] = obj
             if oid in new_extras:

@@ -8,7 +8,7 @@ from pathlib import Path
 
 from .image import HomeState
 
-VERSION = 2  # 2: the image moved to semantic_twin.world.image and remembers written facts
+VERSION = 3  # 3: the image no longer remembers written facts (2: it moved to semantic_twin.world.image)
 
 
 def path_of(snapshot_dir: Path | None, home: str) -> Path | None:
