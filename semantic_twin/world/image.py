@@ -125,7 +125,7 @@ def fact_diff(state: HomeState, new: Mapping[str, TwinObject | None],
         else:
             before = object_facts(state.id, old, extra_old) if old is not None else frozenset()
             after = object_facts(state.id, obj, extra_new) if obj is not None else frozenset()
-            gone, added = before - after, after - before
+            gone, added = set(before - after), set(after - before)
         deletes += [f"{s} {p} {v} ." for p, v in gone]
         inserts += [f"{s} {p} {v} ." for p, v in added]
     return deletes, inserts
