@@ -2,7 +2,7 @@
 
 Every committed change appends one event in the same SPARQL update as the change itself (the world
 splices `event_quads` into its DELETE/INSERT). The graph `…/events/<home>` holds one resource per
-stored event (`<…/events/<home>/<seq>> twin:event "<json, zlib + base64>"`), the home's sequence counter
+stored event (`<…/events/<home>/<seq>> twin:event "<json, base64; zlib first if large>"`), the home's sequence counter
 (`twin:lastEvent "<seq> <time>"`: the last stored seq, or above it the last seq reserved for live-only events,
 which are published without a write) and each robot's latest stored state (`twin:robotState`), so the log,
 the counter and the change can never disagree after a crash, and no seq is handed out twice.
@@ -105,14 +105,22 @@ def event_quads(home: str, stored: list[Event], counter_before: tuple[int, float
     return (f"GRAPH <{g}> {{ {' '.join(deletes)} }}" if deletes else "", f"GRAPH <{g}> {{ {' '.join(inserts)} }}")
 
 
+# Below this many bytes of JSON an event is stored uncompressed: a one-object move's ~650-byte event then takes
+# ~850 bytes of base64 instead of ~510, and its pack ~6 instead of ~35 µs (inside a ~0.55 ms move, 10k home);
+# larger events (a robot sample with 48 joints, a home's `create` event) still shrink twofold or more.
+PACK_MIN_BYTES = 1024
+
+
 def pack(text: str) -> str:
-    """JSON as stored: zlib-compressed and base64-encoded (a third of the bytes, nothing for SPARQL to unescape)."""
-    return base64.b64encode(zlib.compress(text.encode(), 1)).decode()
+    """JSON as stored: base64-encoded (nothing for SPARQL to unescape), zlib-compressed first if large."""
+    data = text.encode()
+    return base64.b64encode(zlib.compress(data, 1) if len(data) >= PACK_MIN_BYTES else data).decode()
 
 
 def unpack(stored: str) -> str:
-    """The JSON text of a stored event literal."""
-    return zlib.decompress(base64.b64decode(stored)).decode()
+    """The JSON text of a stored event literal (JSON starts with `{`, which no zlib header does)."""
+    data = base64.b64decode(stored)
+    return (data if data[:1] == b"{" else zlib.decompress(data)).decode()
 
 
 def read_counter(values: Callable[[str, str, str], list[str]], home: str) -> tuple[int, float] | None:

@@ -2,12 +2,16 @@
 
 from __future__ import annotations
 
+import base64
+import zlib
+
 import pyoxigraph as ox
 import pytest
 
 from kinematics.grasp_poses import BasePose
 from semantic_twin.errors import InvalidTimeError
-from semantic_twin.events import Event, EventHub, decode_stored, event_quads, events_graph, read_counter
+from semantic_twin.events import (EVENT, Event, EventHub, decode_stored, event_iri, event_quads, events_graph,
+                                  read_counter)
 from semantic_twin.history import History, compact
 from semantic_twin.objects import Pose, Size, TwinObject
 from semantic_twin.robot_state import RobotState
@@ -42,6 +46,24 @@ def test_an_event_is_stored_in_the_same_update_as_the_change() -> None:
     assert [e.as_dict() for e in events] == [e1.as_dict(), e2.as_dict()]
     assert robots == {"tiago": robot(11.0, 0.2, "cup")}
     assert len(list(store.quads_for_pattern(None, None, None, graph))) == 4  # 2 events, the counter, the robot
+
+
+def test_small_events_are_stored_plain_large_ones_compressed_and_both_read_back() -> None:
+    store = ox.Store()
+    graph = ox.NamedNode(events_graph("h"))
+    small = Event(2, 11.0, "rest", {"cup": cup(1.0)})
+    large = Event(3, 12.0, "rest", {f"cup{k}": cup(float(k)) for k in range(20)})
+    store.update(f"INSERT DATA {{ {event_quads('h', [small, large], None, (3, 12.0), {}, {})[1]} }}")
+    stored = {q.subject.value: base64.b64decode(q.object.value)
+              for q in store.quads_for_pattern(None, None, None, graph) if q.predicate.value.endswith("event")}
+    assert stored[event_iri("h", 2)] == small.to_json().encode()
+    assert len(stored[event_iri("h", 3)]) < len(large.to_json()) / 2
+    # An event written before small ones were stored plain (zlib, then base64) still reads back.
+    older = Event(1, 10.0, "create", {"cup": cup(0.5)})
+    packed = base64.b64encode(zlib.compress(older.to_json().encode(), 1)).decode()
+    store.update(f'INSERT DATA {{ GRAPH <{events_graph("h")}> {{ <{event_iri("h", 1)}> <{EVENT}> "{packed}" }} }}')
+    events, _ = decode_stored(store.quads_for_pattern(None, None, None, graph))
+    assert [e.as_dict() for e in events] == [older.as_dict(), small.as_dict(), large.as_dict()]
 
 
 def test_history_answers_each_time_with_that_times_world() -> None:
