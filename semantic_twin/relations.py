@@ -130,6 +130,9 @@ def relations_of(oid: str, box: Box, index: SpatialIndex, is_receptacle: Callabl
         if other == oid:
             continue
         ob = index.box(other)
+        g = box.gap(ob)
+        if g > NEAR_M:
+            continue  # neither near nor touching, as inside and on top of need
         if is_inside(box, ob):
             if is_receptacle(other):
                 key = (ob.volume, _centre_distance(box, ob), other)
@@ -143,9 +146,7 @@ def relations_of(oid: str, box: Box, index: SpatialIndex, is_receptacle: Callabl
             continue
         if holds(box, ob):
             continue  # the reverse relation, not nearness
-        g = box.gap(ob)
-        if g <= NEAR_M:
-            near.append((g, other))
+        near.append((g, other))
     return Relations(
         on_top_of=support[2] if support else None,
         inside=container[2] if container else None,

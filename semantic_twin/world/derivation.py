@@ -111,23 +111,28 @@ def neighbour_relations(onto: Ontology, state: HomeState, o: TwinObject,
     """Relations of an object near the changed ones: recomputed fully only if its support or container may change."""
     box = state.index.box(o.id)
     rel = o.relations
+    near = set(rel.near)
     for oid in targets:
+        near.discard(oid)
         if oid in (rel.on_top_of, rel.inside):
             break
-        if oid in state.objects and holds(state.index.box(oid), box):
+        if oid not in state.objects:
+            continue
+        other = state.index.box(oid)
+        # Holding needs the boxes to touch, nearness a gap of at most NEAR_M: most neighbours in the grid
+        # cells around a change are farther, and only this one test is spent on them.
+        if box.gap(other) > NEAR_M:
+            continue
+        if holds(other, box):
             break
+        if not holds(box, other):
+            near.add(oid)
     else:
-        # Only nearness to the changed objects can differ: adjust the near list for them alone.
-        near = set(rel.near) - set(targets)
-        for oid in targets:
-            if oid in state.objects:
-                other = state.index.box(oid)
-                if not holds(box, other) and box.gap(other) <= NEAR_M:
-                    near.add(oid)
-        # Nearness to the robots' parts changes only with a changed robot or object (a robot's own
-        # motion re-derives what it flips near or away from: live_world.set_robot_state).
+        # Only nearness to the changed objects can differ, adjusted above for them alone. Nearness to the
+        # robots' parts changes only with a changed robot or object (a robot's own motion re-derives what
+        # it flips near or away from: live_world.set_robot_state).
         _robot_nearness(state, o.id, box, near, targets)
-        return Relations(rel.on_top_of, rel.inside, tuple(sorted(near)))
+        return rel if near == set(rel.near) else Relations(rel.on_top_of, rel.inside, tuple(sorted(near)))
     return with_robot_parts(state, o.id, box, relations_of(o.id, box, state.index, is_receptacle(onto, state)))
 
 
@@ -192,7 +197,7 @@ def derive_changes(onto: Ontology, st: HomeState,
         for other in touched - set(targets):
             o = view[other]
             rel = neighbour_relations(onto, st, o, targets)
-            if rel != o.relations:
+            if rel is not o.relations and rel != o.relations:
                 view[other] = changes[other] = o.with_(relations=rel)
         if thermal_agents_changed:
             for other, o in view.items():
