@@ -62,7 +62,7 @@ def test_a_grasp_driven_over_the_websocket_streams_every_step_and_replays(served
     start = client.events(H, after=0, limit=10_000)[-1].seq
     streamed: list[Event] = []
     stop = threading.Event()
-    follow(TwinClient(url), start, streamed, stop)
+    follower = follow(TwinClient(url), start, streamed, stop)
     msgs = grasp_messages(world, H, "cup", standing_pose(world, H, "cup", "tiago"), support="table2",
                           t0=time.time() + 1000.0)
     with client.state_stream(H, "tiago") as ws:
@@ -71,7 +71,6 @@ def test_a_grasp_driven_over_the_websocket_streams_every_step_and_replays(served
         assert ws.refusals(timeout=0.2) == []
     client.set_robot_state(H, "tiago", msgs[-1])  # the last step by PUT: both transports, one stream
     wait_for(lambda: len(streamed) >= len(msgs))
-    stop.set()
     # Every step, in order, each carrying the state it set.
     assert [e.robots["tiago"].time for e in streamed[:len(msgs)]] == [m["time"] for m in msgs]
     assert [e.seq for e in streamed] == sorted({e.seq for e in streamed})
@@ -101,6 +100,11 @@ def test_a_grasp_driven_over_the_websocket_streams_every_step_and_replays(served
     entities = RrdReader(str(out)).store().schema().entity_paths()
     assert "/semantic/events" in entities and "/physical/joints/arm_1_joint" in entities
     assert "/geometric/objects/cup" in entities
+    # The follower leaves on its next event: its open stream would otherwise hold the server's shutdown.
+    stop.set()
+    client.set_robot_state(H, "tiago", {"time": msgs[-1]["time"] + 1.0})
+    follower.join(timeout=10)
+    assert not follower.is_alive()
 
 
 def test_bad_state_is_refused_with_the_joint_and_its_limit(served: tuple[str, World]) -> None:
