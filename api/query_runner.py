@@ -281,6 +281,12 @@ class ProcessRunner:
         for _ in range(workers):
             self._start()
 
+    @property
+    def worker_pids(self) -> list[int]:
+        """The worker processes' pids, idle and busy (for watching their memory)."""
+        with self._lock:
+            return [w.proc.pid for w in self._all]
+
     def _start(self) -> None:
         with self._lock:
             if self._closed:

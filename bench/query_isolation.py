@@ -44,7 +44,7 @@ def _rss_mb(pids: list[int]) -> float:
 
 def _pids(runner: object) -> list[int]:
     pids = [os.getpid()]
-    pids += [w.proc.pid for w in list(getattr(runner, "_all", ()))]  # the process runner's workers
+    pids += getattr(runner, "worker_pids", [])  # the process runner's workers
     return pids
 
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+import signal
 import socket
 import threading
 import time
@@ -302,6 +304,44 @@ def test_runaway_queries_do_not_hold_the_endpoint(server: Server, world: World) 
         r = c.get("/sparql", params={"query": "SELECT (COUNT(*) AS ?n) WHERE { ?s a :Cup }", "home": "paper_lab"})
         assert r.status_code == 200, r.text
         assert c.get("/objects/cup").status_code == 200
+
+
+def test_a_worker_that_dies_mid_query_answers_503_and_is_replaced(server: Server) -> None:
+    """A worker killed while it evaluates (the OOM killer, a crash): that query gets 503 saying so at once,
+    not at its deadline, and the next query is answered by the replacement."""
+    runner = server.server.config.app.state.query_runner
+    small = {"query": "SELECT (COUNT(*) AS ?n) WHERE { ?s a :Cup }", "home": "paper_lab"}
+    deadline = time.monotonic() + 30
+    while len(runner.worker_pids) < runner.workers and time.monotonic() < deadline:
+        time.sleep(0.05)  # replacements of an earlier test's workers may still be starting
+    warm = [threading.Thread(target=lambda: httpx.get(f"{server.url}/sparql", params=small, timeout=60))
+            for _ in range(runner.workers)]
+    for w in warm:  # every worker has started and answered once, so the slow query is taken at once
+        w.start()
+    for w in warm:
+        w.join(60)
+    before = set(runner.worker_pids)
+    assert len(before) == runner.workers
+    slow = "SELECT (COUNT(*) AS ?n) WHERE { ?a ?b ?c . ?d ?e ?f . ?g ?h ?i }"
+    answers: list[httpx.Response] = []
+    t = threading.Thread(target=lambda: answers.append(
+        httpx.get(f"{server.url}/sparql", params={"query": slow}, headers=AUTH, timeout=60)))
+    t0 = time.monotonic()
+    t.start()
+    time.sleep(0.5)  # it is being evaluated by one of the workers now
+    for pid in before:  # both, so whichever holds it dies; the idle one is replaced as well
+        os.kill(pid, signal.SIGKILL)
+    t.join(60)
+    assert answers and answers[0].status_code == 503, answers
+    assert "died" in answers[0].json()["detail"] and time.monotonic() - t0 < runner.timeout_s
+    with httpx.Client(base_url=server.url, timeout=60) as c:
+        r = c.get("/sparql", params=small)
+        for _ in range(50):  # the idle worker's death is noticed by the query that draws it, which gets 503 too
+            if r.status_code == 200:
+                break
+            r = c.get("/sparql", params=small)
+        assert r.status_code == 200, r.text  # both first workers are dead: a replacement answered
+    assert set(runner.worker_pids) - before
 
 
 @pytest.mark.parametrize("isolation", ["process", "thread"])
