@@ -52,6 +52,11 @@ class RobotKit:
     def table(self) -> JointTable:
         return JointTable.of(self.model)
 
+    @property
+    def loaded(self) -> bool:
+        """Whether the model, its body and its joint table are loaded (nothing slow is left for first use)."""
+        return all(name in self.__dict__ for name in ("model", "body", "table"))
+
 
 class LiveTwin:
     """Robot state, events, history: the part of `World` that keeps the twin live and remembers it."""
@@ -134,9 +139,10 @@ class LiveTwin:
     def try_now(self, fn: Callable[..., T], *args: Any) -> tuple[bool, T | None]:
         """(True, fn(*args)) if the embedded store's world is free this instant, else (False, None): never waits.
 
-        For callers on an event loop: a call that would wait for a writer must go to a thread instead.
+        For callers on an event loop: a call that would wait for a writer, or that would load the robot
+        model (~1 s, the first robot call), must go to a thread instead.
         """
-        if self.store.generation is None or not self._lock.acquire(blocking=False):
+        if self.store.generation is None or not self._kit.loaded or not self._lock.acquire(blocking=False):
             return False, None
         try:
             if not self.store.write_lock.acquire(blocking=False):

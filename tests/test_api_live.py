@@ -285,3 +285,22 @@ def test_a_state_put_behind_a_busy_world_waits_off_the_event_loop(served: tuple[
     t.join(30)
     assert answers and answers[0].status_code == 200, answers
     assert world.robot_state(H, "tiago").joints["head_1_joint"] == pytest.approx(0.25)
+
+
+def test_the_first_state_message_loads_the_robot_model_off_the_event_loop(ontology: Ontology) -> None:
+    """Loading the robot model (~1 s) on the first state message must not stall the server's other requests."""
+    world = World(EmbeddedStore(None), ontology)
+    world.load_bundled_scene(H)
+    try:
+        done, _ = world.try_now(world.robot_state, H, "tiago")
+        assert not done  # the model is not loaded: a caller on an event loop is sent to a thread
+        with UvicornThread(create_app(world, token=TOKEN)) as server:
+            t = threading.Thread(target=lambda: httpx.put(f"{server.url}/homes/{H}/robots/tiago/state",
+                                                          json={"joints": {}}, headers=AUTH, timeout=60))
+            t.start()
+            while t.is_alive():  # the server answers meanwhile
+                assert httpx.get(f"{server.url}/health", timeout=30).status_code == 200
+            t.join()
+        assert world.try_now(world.robot_state, H, "tiago")[0]  # loaded now: answered right here
+    finally:
+        world.close()
