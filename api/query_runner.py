@@ -44,6 +44,7 @@ from .sparql_protocol import GRAPH_TYPES, RESULT_TYPES, NotAcceptable, negotiate
 
 MAX_RESULT_BYTES = 256 << 20
 MAX_WORKER_RSS = 512 << 20
+_SHUTTING_DOWN = "the server is shutting down; retry when it is back"
 
 
 @dataclass(frozen=True)
@@ -263,8 +264,9 @@ _ERRORS: dict[str, Callable[[str], Exception]] = {
 class ProcessRunner:
     """Evaluates queries in a pool of worker processes over the store opened read-only (see the module doc).
 
-    The event loop talks to the workers' sockets itself: a waiter thread per query cost a GIL
-    hand-off each way, which measured as the largest share of a small query's time (docs/ARCHITECTURE.md).
+    The event loop talks to the workers' sockets itself: a waiter thread per query cost a GIL hand-off
+    each way (small queries with 8 in flight: 0.77-0.98x the thread runner's rate with waiter threads,
+    1.11-1.17x without; bench/query_isolation.py, docs/BENCHMARKS.md).
     """
 
     def __init__(self, world: World, store_path: Path, *, timeout_s: float = 10.0, workers: int = 2,
@@ -300,11 +302,8 @@ class ProcessRunner:
         with self._lock:
             while self._waiting:
                 loop, fut = self._waiting.popleft()
-                try:
-                    loop.call_soon_threadsafe(self._deliver, fut, worker)
+                if _call_soon(loop, self._deliver, fut, worker):
                     return
-                except RuntimeError:  # that loop has closed: its query is gone
-                    continue
             self._idle.append(worker)
 
     def _deliver(self, fut: asyncio.Future[_Worker], worker: _Worker) -> None:
@@ -317,7 +316,7 @@ class ProcessRunner:
         loop = asyncio.get_running_loop()
         with self._lock:
             if self._closed:
-                raise StoreError("the server is shutting down; retry when it is back")
+                raise StoreError(_SHUTTING_DOWN)
             if self._idle:
                 return self._idle.popleft()
             fut: asyncio.Future[_Worker] = loop.create_future()
@@ -363,24 +362,20 @@ class ProcessRunner:
                    "generation": self._generation()}
         try:
             async with asyncio.timeout(max(0.0, deadline - time.monotonic())):  # no task per query, as wait_for makes
-                reply = await worker.exchange(message)
+                status, a, b, rss = await worker.exchange(message)
         except TimeoutError:
-            reply = None
+            self.killed += 1
+            self._replace(worker)
+            raise QueryTimeoutError(f"query exceeded the {self.timeout_s:g} s time limit; its worker was "
+                                    "stopped") from None
         except (EOFError, OSError, pickle.UnpicklingError):
-            reply = ("error", "died", "", 0)
+            self.killed += 1
+            self._replace(worker)
+            raise StoreError(_SHUTTING_DOWN if self._closed else
+                             "the query worker died evaluating this query; it has been replaced") from None
         except BaseException:  # cancelled mid-exchange: the worker's pipe is in an unknown state
             self._replace(worker)
             raise
-        if reply is None or reply[1] == "died":
-            self.killed += 1
-            self._replace(worker)
-            if reply is None:
-                raise QueryTimeoutError(f"query exceeded the {self.timeout_s:g} s time limit; its worker was "
-                                        "stopped")
-            if self._closed:
-                raise StoreError("the server is shutting down; retry when it is back")
-            raise StoreError("the query worker died evaluating this query; it has been replaced")
-        status, a, b, rss = reply
         if rss > self.max_worker_rss:
             self._replace(worker)
         else:
@@ -398,15 +393,21 @@ class ProcessRunner:
         for worker in workers:
             worker.kill()
         for loop, fut in waiting:
-            try:
-                loop.call_soon_threadsafe(self._fail, fut)
-            except RuntimeError:
-                pass
+            _call_soon(loop, self._fail, fut)
 
     @staticmethod
     def _fail(fut: asyncio.Future[_Worker]) -> None:
         if not fut.done():
-            fut.set_exception(StoreError("the server is shutting down; retry when it is back"))
+            fut.set_exception(StoreError(_SHUTTING_DOWN))
+
+
+def _call_soon(loop: asyncio.AbstractEventLoop, fn: Callable[..., None], *args: Any) -> bool:
+    """Schedule fn(*args) on `loop` from any thread; False if that loop has closed (its query is gone)."""
+    try:
+        loop.call_soon_threadsafe(fn, *args)
+        return True
+    except RuntimeError:
+        return False
 
 
 def make_runner(world: World, *, timeout_s: float, max_abandoned: int = 2, workers: int = 2,

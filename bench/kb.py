@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import gc
+import http.client
 import io
 import json
 import os
@@ -45,6 +46,7 @@ sys.path.insert(0, str(ROOT / "bench"))
 from semantic_twin.codec import ONTOLOGY_GRAPH, XSD_DOUBLE, home_iri, object_iri  # noqa: E402
 from semantic_twin.ontology import H, Ontology  # noqa: E402
 from semantic_twin.world import World  # noqa: E402
+from processes import free_port, stop, wait_up  # noqa: E402
 from synthetic import synthetic_home  # noqa: E402
 
 HOME = "bench"
@@ -248,10 +250,6 @@ class KbHttp(Engine):
     name = "kb-http"
 
     def __init__(self, data: Path, home: str) -> None:
-        import http.client
-
-        from processes import free_port, wait_up
-
         self.home, self.texts = home, sparql_texts(home)
         self.port = free_port()
         self.proc = subprocess.Popen(
@@ -272,8 +270,6 @@ class KbHttp(Engine):
         return [tuple(b[n]["value"] if n in b else None for n in names) for b in doc["results"]["bindings"]]
 
     def close(self) -> None:
-        from processes import stop
-
         self.conn.close()
         stop(self.proc)
 

@@ -19,6 +19,7 @@ import statistics
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import pyoxigraph as ox
@@ -26,19 +27,16 @@ import pyoxigraph as ox
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from kb import HOME, QUERY_NAMES, sparql_texts  # noqa: E402
+from kb import HOME, QUERY_NAMES, sparql_texts, timed  # noqa: E402
 from semantic_twin import codec  # noqa: E402
 from semantic_twin.world import World, with_prefixes  # noqa: E402
 from synthetic import synthetic_home  # noqa: E402
 
 
-def median_ms(run, repeat: int = 5) -> float:  # type: ignore[no-untyped-def]
+def median_ms(run: Callable[[], object], repeat: int = 5) -> float:
+    """Median of `repeat` timed runs after one untimed run."""
     run()
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        run()
-        times.append(time.perf_counter() - t0)
+    times, _ = timed(run, repeat, float("inf"))
     return 1e3 * statistics.median(times)
 
 
