@@ -68,3 +68,24 @@ def test_bridge_publishes_twin_commands_and_reconnects(rosmaster: Master, tmp_pa
         server.__exit__()
         world.close()
         print(log.read_text())
+
+
+def test_a_command_nothing_subscribes_to_is_failed_not_lost(rosmaster: Master, tmp_path: Path, ontology) -> None:  # type: ignore[no-untyped-def]
+    """With no controller on the topic, ROS 1 would drop the message: the bridge fails the command, naming the topic."""
+    world = World.open(None, ontology=ontology)
+    world.load_bundled_scene("paper_lab")
+    server = UvicornThread(create_app(world, token=TOKEN)).__enter__()
+    log = tmp_path / "bridge.log"
+    bridge = rosmaster.node("bridge_node", ["--twin", server.url, "--token", TOKEN, "--home", "paper_lab"], log)
+    try:
+        assert wait_for(lambda: "bridging robot tiago" in log.read_text()), log.read_text()
+        r = httpx.post(server.url + BASE, headers=AUTH, json={"kind": "arm_trajectory", "trajectory": {
+            "joint_names": ["arm_1_joint"], "points": [{"positions": [1.25], "time_from_start": 0.5}]}})
+        cid = r.json()["id"]
+        assert wait_for(lambda: httpx.get(f"{server.url}{BASE}/{cid}").json()["status"] == "failed"), log.read_text()
+        detail = json.dumps(httpx.get(f"{server.url}{BASE}/{cid}").json())
+        assert "nothing subscribes" in detail and "arm_controller" in detail, detail
+    finally:
+        stop(bridge)
+        server.__exit__()
+        world.close()

@@ -28,6 +28,7 @@ from .args import topic_args, topics_from
 log = logging.getLogger("robot_link.bridge")
 NODE = "twin_bridge"
 LOG_FORMAT = "%(asctime)s ros1-bridge %(levelname)s %(message)s"
+SUBSCRIBER_WAIT_S = 2.0  # how long a command waits for its controller to connect before it is failed
 
 
 class Bridge:
@@ -55,20 +56,28 @@ class Bridge:
             self.sender.offer(out)
 
     def publish(self, command: dict[str, Any]) -> None:
-        """Put one twin command on its ROS topic."""
+        """Put one twin command on its ROS topic, once something subscribes to it (ValueError if nothing does)."""
         kind = command["kind"]
         if kind in CONTROLLER_OF_KIND:
             traj = command["trajectory"]
-            self.pubs[CONTROLLER_OF_KIND[kind]].publish(joint_trajectory(traj["joint_names"], traj["points"]))
+            pub, msg = self.pubs[CONTROLLER_OF_KIND[kind]], joint_trajectory(traj["joint_names"], traj["points"])
         elif kind == "gripper":  # the twin names the hand posture's joint targets
             targets = command["targets"]
-            self.pubs["hand"].publish(joint_trajectory(list(targets), [{"positions": list(targets.values()),
-                                                                        "time_from_start": command["duration_s"]}]))
+            pub, msg = self.pubs["hand"], joint_trajectory(list(targets), [{"positions": list(targets.values()),
+                                                                            "time_from_start": command["duration_s"]}])
         elif kind == "move_base":
             g = command["goal"]
-            self.pub_goal.publish(goal(Pose2D(g["x"], g["y"], g["yaw"])))
+            pub, msg = self.pub_goal, goal(Pose2D(g["x"], g["y"], g["yaw"]))
         else:
             raise ValueError(f"unknown command kind {kind!r}")
+        # ROS 1 drops what is published before a subscriber has connected: a command sent right after
+        # the bridge (or the controller) started was lost and the robot never moved (seen in CI).
+        deadline = time.monotonic() + SUBSCRIBER_WAIT_S
+        while pub.get_num_connections() == 0:
+            if time.monotonic() > deadline:
+                raise ValueError(f"nothing subscribes to {pub.resolved_name} after {SUBSCRIBER_WAIT_S:g} s")
+            time.sleep(0.01)
+        pub.publish(msg)
 
     def commands(self) -> None:
         """Claim queued commands from the twin and publish them, until shutdown; watch the master meanwhile."""
