@@ -31,7 +31,7 @@ from collections.abc import Callable
 from concurrent.futures import Future
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any, NamedTuple, Protocol
 
 import pyoxigraph as ox
 
@@ -49,18 +49,33 @@ _SHUTTING_DOWN = "the server is shutting down; retry when it is back"
 
 @dataclass(frozen=True)
 class QueryJob:
-    """A query ready for the store: full text (prefixes added), dataset, and the Accept header."""
+    """A query ready for the store: full text (prefixes added), dataset, and the Accept header.
+
+    `home` (with its `revision`) is set when a copy of that home may answer instead: the default
+    graph is the home plus the ontology and the query names no dataset and no GRAPH.
+    """
 
     sparql: str
     default_graph: list[str] | None
     named_graphs: list[str] | None
     accept: str | None
+    home: str | None = None
+    revision: str | None = None
+
+
+class QueryAnswer(NamedTuple):
+    """A serialised result, its media type, what answered it ("copy" or "store") and how long that took."""
+
+    body: bytes
+    media: str
+    source: str
+    eval_ms: float
 
 
 class QueryRunner(Protocol):
     timeout_s: float
 
-    async def run(self, job: QueryJob) -> tuple[bytes, str]: ...
+    async def run(self, job: QueryJob) -> QueryAnswer: ...
 
     def close(self) -> None: ...
 
@@ -136,8 +151,9 @@ class ThreadRunner:
         """Evaluations that passed their deadline and are still running."""
         return self._abandoned
 
-    def evaluate(self, job: QueryJob, deadline: float, cancelled: threading.Event) -> tuple[bytes, str]:
+    def evaluate(self, job: QueryJob, deadline: float, cancelled: threading.Event) -> QueryAnswer:
         """Run one query and serialise its result in the negotiated format (runs on a worker thread)."""
+        t0 = time.perf_counter()
         # RemoteStore: the HTTP call gets the deadline (the embedded store cannot interrupt a query)
         with self.world.store.time_limit(deadline - time.monotonic()):
             try:
@@ -162,7 +178,7 @@ class ThreadRunner:
         del result
         if error is not None:
             raise error
-        return b"".join(out.parts), media
+        return QueryAnswer(b"".join(out.parts), media, "store", 1e3 * (time.perf_counter() - t0))
 
     def _serialize(self, result: Any, out: _DeadlineWriter, fmt: Any) -> TwinError | None:
         """Serialise into `out`; return (not raise) the error, so no traceback holds on to `result`."""
@@ -185,7 +201,7 @@ class ThreadRunner:
             return QueryTimeoutError(f"query exceeded the {self.timeout_s:g} s time limit and was cancelled")
         return InvalidQueryError(f"query evaluation failed ({reason})")
 
-    async def run(self, job: QueryJob) -> tuple[bytes, str]:
+    async def run(self, job: QueryJob) -> QueryAnswer:
         if self._abandoned >= self.max_abandoned:
             raise QueryTimeoutError(f"the server is still finishing {self._abandoned} cancelled queries; retry later")
         deadline = time.monotonic() + self.timeout_s
@@ -230,6 +246,7 @@ class _Worker:
             child.close()
         parent.setblocking(False)  # driven by the event loop (loop.sock_*)
         self.sock = parent
+        self.copies: dict[str, str | None] = {}  # home → the revision of this worker's copy, as it last said
 
     async def exchange(self, message: dict[str, Any]) -> Any:
         """Send one job and read its reply, on the running event loop (no thread in between)."""
@@ -354,15 +371,24 @@ class ProcessRunner:
             if settled:
                 lock.release()
 
-    async def run(self, job: QueryJob) -> tuple[bytes, str]:
+    def _copy_spec(self, worker: _Worker, job: QueryJob) -> dict[str, Any] | None:
+        """What the worker needs to answer from its copy of the job's home: the writes its copy lacks."""
+        if job.home is None or job.revision is None:
+            return None
+        since = worker.copies.get(job.home)
+        deltas = None if since is None else self.world.changes.between(job.home, since, job.revision)
+        return {"home": job.home, "revision": job.revision, "since": since,
+                "deltas": None if deltas is None else [tuple(d) for d in deltas]}
+
+    async def run(self, job: QueryJob) -> QueryAnswer:
         deadline = time.monotonic() + self.timeout_s
         worker = await self._acquire(deadline)
         message = {"sparql": job.sparql, "default_graph": job.default_graph, "named_graphs": job.named_graphs,
                    "accept": job.accept, "max_result_bytes": self.max_result_bytes,
-                   "generation": self._generation()}
+                   "generation": self._generation(), "copy": self._copy_spec(worker, job)}
         try:
             async with asyncio.timeout(max(0.0, deadline - time.monotonic())):  # no task per query, as wait_for makes
-                status, a, b, rss = await worker.exchange(message)
+                status, a, b, rss, meta = await worker.exchange(message)
         except TimeoutError:
             self.killed += 1
             self._replace(worker)
@@ -376,12 +402,14 @@ class ProcessRunner:
         except BaseException:  # cancelled mid-exchange: the worker's pipe is in an unknown state
             self._replace(worker)
             raise
+        if job.home is not None:
+            worker.copies[job.home] = meta["copy_revision"]
         if rss > self.max_worker_rss:
             self._replace(worker)
         else:
             self._release(worker)
         if status == "ok":
-            return a, b
+            return QueryAnswer(a, b, meta["source"], meta["eval_ms"])
         raise _ERRORS.get(a, StoreError)(b)
 
     def close(self) -> None:
@@ -421,4 +449,4 @@ def make_runner(world: World, *, timeout_s: float, max_abandoned: int = 2, worke
     return ThreadRunner(world, timeout_s=timeout_s, max_abandoned=max_abandoned)
 
 
-__all__ = ["ProcessRunner", "QueryJob", "QueryRunner", "ThreadRunner", "make_runner"]
+__all__ = ["ProcessRunner", "QueryAnswer", "QueryJob", "QueryRunner", "ThreadRunner", "make_runner"]

@@ -2,7 +2,8 @@
 
 Its own process, so the server can kill it when a query passes its deadline (an aggregate or a
 query plan that runs for minutes cannot be interrupted inside pyoxigraph), and so its memory goes
-back to the system with it.
+back to the system with it. Home-scoped queries are answered from its in-memory copy of the home
+once it has one (see worker_copies).
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ import pickle
 import socket
 import struct
 import sys
+import time
 from typing import Any
 
 import pyoxigraph as ox
@@ -20,6 +22,7 @@ from semantic_twin.store import default_graph_is_union
 
 from .service_relay import SERVICE_TIMEOUT, is_relay_timeout
 from .sparql_protocol import GRAPH_TYPES, RESULT_TYPES, NotAcceptable, negotiate
+from .worker_copies import WorkerCopies
 
 
 HEADER = struct.Struct("!Q")  # each message on the pipe: its length, then its pickle
@@ -77,39 +80,57 @@ def rss_bytes() -> int:
         return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
 
 
-def answer(store: ox.Store, job: dict[str, Any]) -> tuple[str, Any, Any]:
-    """("ok", body, media) or ("error", kind, message) for one job; never raises for a bad query."""
+def answer(store: ox.Store, job: dict[str, Any], copies: WorkerCopies) -> tuple[str, Any, Any, dict[str, Any]]:
+    """("ok", body, media, meta) or ("error", kind, message, meta) for one job; never raises for a bad query.
+
+    `meta`: source ("copy" or "store"), eval_ms (evaluation and serialisation), and copy_revision (the
+    revision of this worker's copy of the job's home, None without one).
+    """
     graphs = job["default_graph"]
+    spec = job.get("copy")
     sink = _Sink(job["max_result_bytes"])
+    meta: dict[str, Any] = {"source": "store", "eval_ms": 0.0, "copy_revision": None}
+    t0 = time.perf_counter()
     try:
-        result = store.query(job["sparql"],
-                             default_graph=None if graphs is None else [ox.NamedNode(g) for g in graphs],
-                             named_graphs=None if job["named_graphs"] is None
-                             else [ox.NamedNode(g) for g in job["named_graphs"]],
-                             use_default_graph_as_union=default_graph_is_union(
-                                 job["sparql"], True, graphs, job["named_graphs"]))
-        offers = RESULT_TYPES if isinstance(result, (ox.QuerySolutions, ox.QueryBoolean)) else GRAPH_TYPES
-        media, fmt = negotiate(job["accept"], offers)
-        result.serialize(sink, format=fmt)
-        return "ok", b"".join(sink.parts), media
+        try:
+            copy = copies.usable(store, spec) if spec is not None else None
+            if copy is not None:
+                meta["source"] = "copy"
+                result = copy.store.query(job["sparql"])
+            else:
+                result = store.query(job["sparql"],
+                                     default_graph=None if graphs is None else [ox.NamedNode(g) for g in graphs],
+                                     named_graphs=None if job["named_graphs"] is None
+                                     else [ox.NamedNode(g) for g in job["named_graphs"]],
+                                     use_default_graph_as_union=default_graph_is_union(
+                                         job["sparql"], True, graphs, job["named_graphs"]))
+            offers = RESULT_TYPES if isinstance(result, (ox.QuerySolutions, ox.QueryBoolean)) else GRAPH_TYPES
+            media, fmt = negotiate(job["accept"], offers)
+            result.serialize(sink, format=fmt)
+            return "ok", b"".join(sink.parts), media, meta
+        finally:
+            meta["eval_ms"] = 1e3 * (time.perf_counter() - t0)
+            if spec is not None:
+                meta["copy_revision"] = copies.revision(spec["home"])
     except NotAcceptable as exc:
-        return "error", "not_acceptable", str(exc)
+        return "error", "not_acceptable", str(exc), meta
     except SyntaxError as exc:
-        return "error", "syntax", f"malformed SPARQL query: {exc}"
+        return "error", "syntax", f"malformed SPARQL query: {exc}", meta
     except _TooLarge:
-        return "error", "too_large", f"the result is larger than {job['max_result_bytes']} bytes"
+        return "error", "too_large", f"the result is larger than {job['max_result_bytes']} bytes", meta
     except (OSError, RuntimeError) as exc:
         if sink.size > sink.limit:
-            return "error", "too_large", f"the result is larger than {job['max_result_bytes']} bytes"
+            return "error", "too_large", f"the result is larger than {job['max_result_bytes']} bytes", meta
         if is_relay_timeout(exc):
-            return "error", "service_timeout", SERVICE_TIMEOUT
+            return "error", "service_timeout", SERVICE_TIMEOUT, meta
         # Not echoed: the message of a failed SERVICE call can carry what the endpoint sent.
-        return "error", "evaluation", f"query evaluation failed ({type(exc).__name__})"
+        return "error", "evaluation", f"query evaluation failed ({type(exc).__name__})", meta
 
 
 def main(sock: socket.socket, path: str) -> None:
     """Serve jobs until the pipe closes; reopen the store whenever the writer's generation key changed."""
     store, generation = None, None
+    copies = WorkerCopies()
     while True:
         job = receive(sock)
         if job is None:
@@ -119,10 +140,12 @@ def main(sock: socket.socket, path: str) -> None:
             try:
                 store = ox.Store.read_only(path)
             except OSError as exc:
-                sock.sendall(frame(("error", "store", f"cannot open the store read-only: {exc}", rss_bytes())))
+                sock.sendall(frame(("error", "store", f"cannot open the store read-only: {exc}", rss_bytes(),
+                                    {"source": "store", "eval_ms": 0.0, "copy_revision": None})))
                 continue
             generation = job["generation"]
-        sock.sendall(frame((*answer(store, job), rss_bytes())))
+        status, a, b, meta = answer(store, job, copies)
+        sock.sendall(frame((status, a, b, rss_bytes(), meta)))
 
 
 if __name__ == "__main__":  # python -m api.query_worker STORE_PATH FD (started by api.query_runner)

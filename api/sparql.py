@@ -16,6 +16,7 @@ from starlette.routing import Route
 
 from semantic_twin import codec, sparql_guard, sparql_text
 from semantic_twin.errors import InvalidQueryError, QueryTimeoutError, TwinError
+from semantic_twin.home_copy import answers_from_copy
 from semantic_twin.objects import ID_PATTERN
 from semantic_twin.sparql_guard import QueryLimits
 from semantic_twin.world import World, with_prefixes
@@ -84,14 +85,17 @@ def base_iri(request: Request, home: str | None) -> str:
 
 def _job(world: World, text: str, ds: QueryDataset, accept: str | None, base: str) -> QueryJob:
     default, named = ds.default_graph, ds.named_graphs
+    sparql = f"BASE <{base}>\n" + with_prefixes(text)
     if ds.home is not None:
-        world.home_label(ds.home)  # UnknownHomeError for a home that does not exist
+        revision = world.home_revision(ds.home)  # UnknownHomeError for a home that does not exist
         default = [codec.home_iri(ds.home), *_ONTOLOGY]
+        if named is None and answers_from_copy(sparql):
+            return QueryJob(sparql, default, named, accept, ds.home, revision)
     elif named is not None and default is None:
         default = []  # SPARQL 1.1 Protocol §2.1.4: named-graph-uri alone → empty default graph
     elif default is not None and named is None:
         named = []  # and default-graph-uri alone → no named graphs
-    return QueryJob(f"BASE <{base}>\n" + with_prefixes(text), default, named, accept)
+    return QueryJob(sparql, default, named, accept)
 
 
 def install_sparql(app: FastAPI, world: World, runner: QueryRunner, auth: Auth, *, default_home: str,
@@ -110,7 +114,7 @@ def install_sparql(app: FastAPI, world: World, runner: QueryRunner, auth: Auth, 
             protocol_ds = query_dataset(op)
             ds = confine(who, op.text, protocol_ds)
             base = base_iri(request, protocol_ds.home)
-            body, media = await runner.run(_job(world, routed(op.text), ds, request.headers.get("accept"), base))
+            answer = await runner.run(_job(world, routed(op.text), ds, request.headers.get("accept"), base))
         except ProtocolError as exc:
             return error_response(exc.status, exc.error, exc.detail)
         except NotAcceptable as exc:
@@ -118,8 +122,10 @@ def install_sparql(app: FastAPI, world: World, runner: QueryRunner, auth: Auth, 
                                   f"cannot answer in any type the Accept header allows; offered: {exc}")
         except (TwinError, ApiError) as exc:
             return exception_response(exc)
-        ctype = media + ("; charset=utf-8" if not media.endswith("json") else "")
-        return Response(body, media_type=ctype, headers={"Vary": "Accept"})
+        ctype = answer.media + ("; charset=utf-8" if not answer.media.endswith("json") else "")
+        # Server-Timing (W3C): what answered (the home's in-memory copy or the store) and how long it took.
+        return Response(answer.body, media_type=ctype,
+                        headers={"Vary": "Accept", "Server-Timing": f"{answer.source};dur={answer.eval_ms:.2f}"})
 
     query_codes = error_responses(400, 401, 403, 404, 405, 406, 408, 413, 415, 421, 429, 503)
     results = {"description": "SELECT/ASK results or a CONSTRUCT/DESCRIBE graph, in the type `Accept` picks",

@@ -123,6 +123,10 @@ class Engine:
     def move(self, x: float) -> None:
         raise NotImplementedError
 
+    def answered_by(self, q: str) -> str:
+        """What answered the last run of a query, where the engine says (the table's note)."""
+        return ""
+
     def close(self) -> None:
         pass
 
@@ -245,11 +249,15 @@ class Rdflib(Engine):
 
 class KbHttp(Engine):
     """The same store behind `semantic-twin serve --data DIR`: each query a GET /sparql?home= on one keep-alive
-    connection, its JSON results parsed into rows here (what a SPARQL client does)."""
+    connection, its JSON results parsed into rows here (what a SPARQL client does).
+
+    Its workers answer from their in-memory copies of the home once they have built them (each on its
+    first miss, answering from the store meanwhile): the warm-up waits for that, up to `warm_s`, and
+    the note says which answered (the response's Server-Timing)."""
 
     name = "kb-http"
 
-    def __init__(self, data: Path, home: str) -> None:
+    def __init__(self, data: Path, home: str, warm_s: float = 90.0) -> None:
         self.home, self.texts = home, sparql_texts(home)
         self.port = free_port()
         self.proc = subprocess.Popen(
@@ -257,6 +265,18 @@ class KbHttp(Engine):
              "--token", "bench"], cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         wait_up(self.port, "/health", self.proc)
         self.conn = http.client.HTTPConnection("127.0.0.1", self.port, timeout=120)
+        self.sources: dict[str, str] = {}
+        t0, in_a_row = time.perf_counter(), 0
+        while in_a_row < 4 and time.perf_counter() - t0 < warm_s:  # 4 in a row: both workers have their copy
+            self.query("Q4")
+            in_a_row = in_a_row + 1 if self.sources["Q4"] == "copy" else 0
+            time.sleep(0.05)
+        self.warm_s = time.perf_counter() - t0
+        print(f"  kb-http warm-up: {self.warm_s:.1f} s until {'copies' if in_a_row >= 4 else 'the store'} answered",
+              flush=True)
+
+    def answered_by(self, q: str) -> str:
+        return {"copy": "the workers' copies", "store": "the on-disk store"}.get(self.sources.get(q, ""), "")
 
     def query(self, q: str) -> list[Row]:
         self.conn.request("GET", "/sparql?" + urlencode({"query": self.texts[q], "home": self.home}),
@@ -265,6 +285,7 @@ class KbHttp(Engine):
         body = r.read()
         if r.status != 200:
             raise RuntimeError(f"/sparql {q}: HTTP {r.status}: {body[:300]!r}")
+        self.sources[q] = (r.getheader("Server-Timing") or "").split(";")[0]
         doc = json.loads(body)
         names = doc["head"]["vars"]
         return [tuple(b[n]["value"] if n in b else None for n in names) for b in doc["results"]["bindings"]]
@@ -291,7 +312,8 @@ def bench_queries(engine: Engine, size: int, repeat: int, budget_s: float) -> tu
     for q in QUERY_NAMES:
         times, rows = timed(lambda: engine.query(q), repeat, budget_s)
         answers[q] = rows
-        results.append(Result(engine.name, size, q, len(rows), 1e3 * statistics.median(times), None, None, len(times)))
+        results.append(Result(engine.name, size, q, len(rows), 1e3 * statistics.median(times), None, None, len(times),
+                              engine.answered_by(q)))
         print(f"  {engine.name:10s} {q}: {len(rows):7d} rows  {results[-1].median_ms:10.2f} ms  (n={len(times)})",
               flush=True)
     return results, answers

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from semantic_twin import codec
 from semantic_twin.world import World, with_prefixes
-from semantic_twin.world.query_image import answers_from_copy
+from semantic_twin.home_copy import answers_from_copy
 
 HOME = "paper_lab"
 QUERIES = [

@@ -14,6 +14,7 @@ from .. import codec
 from ..codec import Fact, Room, decode_home, home_iri, spec_to_object
 from ..errors import DuplicateObjectError, TwinError, UnknownHomeError, WriteConflictError
 from ..events import event_quads, read_counter
+from ..home_copy import HomeCopy
 from ..live import LiveHome
 from ..live_world import DEFAULT_ROBOT_HISTORY_HZ, LiveTwin, RobotKit
 from ..objects import Pose, Size, TwinObject, check_id
@@ -23,7 +24,7 @@ from ..store import EmbeddedStore, Revision, Store
 from ..store_url import open_store
 from ..thermal import thermal_check
 from . import questions, snapshot
-from .query_image import QueryImage
+from .change_log import ChangeLog, Delta
 from .derivation import derive_all, derive_changes, restore_index
 from .homes import HomeCatalog
 from .sparql_access import SparqlAccess
@@ -54,7 +55,9 @@ class World(HomeCatalog, SparqlAccess, LiveTwin):
         self._listeners: list[Listener] = []
         # In-memory copies for home-scoped queries (see query_image), kept only for the embedded store,
         # which only this world writes; one home at a time, the one queried last.
-        self._query_image: QueryImage | None = None
+        self._query_image: HomeCopy | None = None
+        # The embedded store's recent deltas per home, for the query workers' copies (see change_log).
+        self.changes = ChangeLog()
         sync_ontology(self.store, self.ontology, self.homes, self._read_home)
 
     def add_listener(self, listener: Listener) -> None:
@@ -144,6 +147,8 @@ class World(HomeCatalog, SparqlAccess, LiveTwin):
             raise
         if not current:
             self._homes.pop(st.id, None)  # landed beside another writer's change: reload on the next read
+        elif self.store.generation is not None:  # logged before the image moves: a reader of the new revision finds it
+            self.changes.append(st.id, Delta(st.revision, revision.new, tuple(deletes), tuple(inserts)))
         copy = self._query_image
         if copy is not None and copy.home == st.id:
             if current and copy.revision == st.revision:
@@ -249,6 +254,10 @@ class World(HomeCatalog, SparqlAccess, LiveTwin):
     def rooms(self, home: str) -> list[Room]:
         """The rooms of a home."""
         return list(self._home(home).rooms.values())
+
+    def home_revision(self, home: str) -> str:
+        """The revision of a home graph: a new value at every committed write to it."""
+        return self._home(home).revision
 
     def home_label(self, home: str) -> str | None:
         """The label of a home (None if it has none)."""

@@ -16,13 +16,14 @@ from .. import codec
 from ..codec import Fact, Room, Rooms, decode_home, home_iri, spec_to_object
 from ..errors import DuplicateHomeError, DuplicateObjectError, TwinError
 from ..events import Event, event_quads, events_graph
+from ..home_copy import HomeCopy
 from ..live import LiveHome
 from ..objects import TwinObject, check_id
 from ..ontology import H, Ontology
 from ..store import Store
 from .derivation import derive_all
 from .image import HomeState, home_ntriples
-from .query_image import QueryImage
+from .change_log import ChangeLog
 from .scene import bundled_scene, read_scene
 
 
@@ -34,7 +35,8 @@ class HomeCatalog:
     _lock: threading.RLock
     _homes: dict[str, HomeState]
     _live: dict[str, LiveHome]
-    _query_image: QueryImage | None
+    _query_image: HomeCopy | None
+    changes: ChangeLog
     _home: Callable[[str], HomeState]
 
     def homes(self) -> list[str]:
@@ -79,6 +81,7 @@ class HomeCatalog:
             self._home(home)
             self.store.update(f"DROP GRAPH <{home_iri(home)}> ; DROP SILENT GRAPH <{events_graph(home)}>")
             self._homes.pop(home, None)
+            self.changes.forget(home)
             if self._query_image is not None and self._query_image.home == home:
                 self._query_image = None
             self._live.pop(home, None)
@@ -111,6 +114,7 @@ class HomeCatalog:
             self.store.update(f"DROP SILENT GRAPH <{events_graph(home)}> ;\n"
                               f'INSERT DATA {{ GRAPH <{g}> {{ <{g}> <{codec.REVISION}> "{state.revision}" }} {ev_insert} }}')
             self._homes[home] = state
+            self.changes.forget(home)
             self._live[home] = LiveHome((1, created.time))
 
 

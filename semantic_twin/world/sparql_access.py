@@ -8,11 +8,13 @@ from typing import Any
 
 from .. import codec
 from ..codec import home_iri
+from ..errors import InvalidQueryError
+from ..home_copy import HomeCopy, answers_from_copy
 from ..ontology import H, RDFS, Ontology
 from ..store import QueryResult, Store
 from .confined_update import confined_changes
 from .image import HomeState
-from .query_image import QueryImage, answers_from_copy
+from .query_image import copy_of_state
 
 PREFIXES = f"PREFIX : <{H}>\nPREFIX rdfs: <{RDFS}>\n"
 
@@ -28,7 +30,7 @@ class SparqlAccess:
     store: Store
     ontology: Ontology
     _lock: threading.RLock
-    _query_image: QueryImage | None
+    _query_image: HomeCopy | None
     _home: Callable[[str], HomeState]
     _apply: Callable[..., Any]
 
@@ -37,23 +39,26 @@ class SparqlAccess:
         """Run a SPARQL SELECT/ASK/CONSTRUCT/DESCRIBE; by default over the union of all graphs.
 
         With `home`, the default graph is that home plus the ontology (asserted and inferred); on the
-        embedded store such a query without GRAPH or FROM runs on an in-memory copy (see `query_image`).
+        embedded store such a query without GRAPH or FROM runs on an in-memory copy (see `home_copy`).
         """
         text = with_prefixes(sparql)
         if home is not None:
             st = self._home(home)
             if self.store.generation is not None and default_graph is None and named_graphs is None \
                     and answers_from_copy(text):
-                return self._copy_of(st).query(text)
+                try:
+                    return self._copy_of(st).store.query(text)
+                except SyntaxError as exc:
+                    raise InvalidQueryError(f"malformed SPARQL query: {exc}") from exc
             default_graph = [home_iri(home), codec.ONTOLOGY_GRAPH, codec.INFERRED_GRAPH]
         return self.store.query(text, default_graph=default_graph, named_graphs=named_graphs,
                                 union_default_graph=default_graph is None)
 
-    def _copy_of(self, st: HomeState) -> QueryImage:
+    def _copy_of(self, st: HomeState) -> HomeCopy:
         with self._lock:
             copy = self._query_image
             if copy is None or copy.home != st.id or copy.revision != st.revision:
-                copy = self._query_image = QueryImage(st, self.ontology)
+                copy = self._query_image = copy_of_state(st, self.ontology)
             return copy
 
     def sparql_update(self, sparql: str, *, home: str) -> list[str]:
