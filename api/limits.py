@@ -105,7 +105,8 @@ class BodyGuard:
         deadline = time.monotonic() + self.limits.body_timeout_s
         while more:
             try:
-                message = await asyncio.wait_for(receive(), max(0.0, deadline - time.monotonic()))
+                async with asyncio.timeout(max(0.0, deadline - time.monotonic())):  # no task, unlike wait_for
+                    message = await receive()
             except asyncio.TimeoutError:
                 await send_error(send, 408, "RequestTimeout",
                                  f"the request body did not arrive within {self.limits.body_timeout_s:g} s")

@@ -89,7 +89,7 @@ def _job(world: World, text: str, ds: QueryDataset, accept: str | None, base: st
     if ds.home is not None:
         revision = world.home_revision(ds.home)  # UnknownHomeError for a home that does not exist
         default = [codec.home_iri(ds.home), *_ONTOLOGY]
-        if named is None and answers_from_copy(sparql):
+        if named is None and answers_from_copy(text):  # the prologue added above names no dataset or GRAPH
             return QueryJob(sparql, default, named, accept, ds.home, revision)
     elif named is not None and default is None:
         default = []  # SPARQL 1.1 Protocol §2.1.4: named-graph-uri alone → empty default graph

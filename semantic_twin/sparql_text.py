@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import re
 from collections.abc import Callable, Iterator
 from typing import NamedTuple
@@ -32,8 +33,25 @@ class Token(NamedTuple):
     end: int
 
 
+_KEPT_CHARS = 10_000  # texts up to this long keep their tokens (32 of them, the most recent)
+
+
 def tokens(sparql: str) -> Iterator[Token]:
-    """The SPARQL text's tokens, whitespace and comments left out (a lexer, not a parser; lazy)."""
+    """The SPARQL text's tokens, whitespace and comments left out (a lexer, not a parser).
+
+    A request reads its text several times (the guard, the dataset clause, whether a home copy may
+    answer): a short text is lexed once and its tokens kept for the next pass; a long one is lexed
+    lazily on every pass.
+    """
+    return iter(_kept(sparql)) if len(sparql) <= _KEPT_CHARS else _lex(sparql)
+
+
+@functools.lru_cache(maxsize=32)
+def _kept(sparql: str) -> tuple[Token, ...]:
+    return tuple(_lex(sparql))
+
+
+def _lex(sparql: str) -> Iterator[Token]:
     for m in _TOKEN.finditer(sparql):
         kind = m.lastgroup or "other"
         if kind not in ("space", "comment"):
