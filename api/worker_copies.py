@@ -4,7 +4,9 @@ A copy is built on a thread of the worker the first time a home-scoped query mis
 query and the next ones are answered from the on-disk store; then the server sends with each query
 the writes the copy has not seen (semantic_twin.world.change_log), so it stays at the home's revision
 in O(change). The copies of one worker hold at most `budget_triples` triples, least recently used
-dropped first; a larger home is never copied and is always answered from the store.
+dropped first; a larger home is never copied and is always answered from the store. A build waits
+as long after the last one as that one took, so that queries cycling through more homes than fit
+keep at most half of a worker's time on copying.
 """
 
 from __future__ import annotations
@@ -33,6 +35,7 @@ class WorkerCopies:
         self._ready: OrderedDict[str, tuple[HomeCopy, int]] = OrderedDict()  # home → (copy, triples), LRU order
         self._building: str | None = None
         self._too_large: dict[str, float] = {}  # home → when it was measured
+        self._next_build = 0.0  # monotonic time before which no build starts
         self._lock = threading.Lock()
 
     def usable(self, source: ox.Store, spec: dict[str, Any]) -> HomeCopy | None:
@@ -73,12 +76,15 @@ class WorkerCopies:
 
     def _build_soon(self, source: ox.Store, home: str) -> None:
         with self._lock:
-            if self._building is not None or time.monotonic() - self._too_large.get(home, -RETRY_S) < RETRY_S:
+            now = time.monotonic()
+            if self._building is not None or now < self._next_build or \
+                    now - self._too_large.get(home, -RETRY_S) < RETRY_S:
                 return
             self._building = home
         threading.Thread(target=self._build, args=(source, home), name=f"copy-{home}", daemon=True).start()
 
     def _build(self, source: ox.Store, home: str) -> None:
+        started = time.monotonic()
         try:
             rows = source.query(f"SELECT (COUNT(*) AS ?n) WHERE {{ GRAPH <{home_iri(home)}> {{ ?s ?p ?o }} }}")
             triples = int(next(iter(rows))[0].value)  # type: ignore[arg-type, index, union-attr]
@@ -99,6 +105,8 @@ class WorkerCopies:
         finally:
             with self._lock:
                 self._building = None
+                now = time.monotonic()
+                self._next_build = now + (now - started)
 
 
 __all__ = ["BUDGET_TRIPLES", "WorkerCopies"]

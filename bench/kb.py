@@ -257,7 +257,7 @@ class KbHttp(Engine):
 
     name = "kb-http"
 
-    def __init__(self, data: Path, home: str, warm_s: float = 90.0) -> None:
+    def __init__(self, data: Path, home: str, warm_s: float = 30.0) -> None:
         self.home, self.texts = home, sparql_texts(home)
         self.port = free_port()
         self.proc = subprocess.Popen(

@@ -185,3 +185,17 @@ def test_the_change_log_gives_the_chain_between_two_revisions_or_nothing() -> No
     assert log.between("h", "d", "e") is None and log.between("h", "q", "r") is not None
     log.forget("h")
     assert log.between("h", "q", "r") is None
+
+
+def test_the_change_log_keeps_no_more_than_its_size_in_characters() -> None:
+    log = ChangeLog(max_chars=100)
+    log.append("h", Delta("a", "b", ("x" * 40,), ()))
+    log.append("h", Delta("b", "c", (), ("y" * 40,)))
+    assert log.between("h", "a", "c") is not None
+    log.append("h", Delta("c", "d", ("z" * 40,), ()))  # 120 characters: "a"→"b" goes
+    assert log.between("h", "a", "d") is None and log.between("h", "b", "d") is not None
+    log.append("h", Delta("d", "e", ("w" * 101,), ()))  # larger than the whole log: not kept, chain broken
+    assert log.between("h", "d", "e") is None and log.between("h", "b", "d") is None
+    log.append("h", Delta("e", "f", (), ()))
+    assert log.between("h", "e", "f") is not None
+
