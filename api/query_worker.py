@@ -8,8 +8,8 @@ once it has one (see worker_copies).
 
 from __future__ import annotations
 
-import os
 import pickle
+import resource
 import socket
 import struct
 import sys
@@ -75,9 +75,8 @@ class _Sink:
 
 
 def rss_bytes() -> int:
-    """This process's resident memory."""
-    with open("/proc/self/statm") as f:
-        return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
+    """The most resident memory this process has had (one getrusage call: 1 µs against 13 µs for /proc)."""
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024  # Linux reports KiB
 
 
 def answer(store: ox.Store, job: dict[str, Any], copies: WorkerCopies) -> tuple[str, Any, Any, dict[str, Any]]:

@@ -95,16 +95,27 @@ class Result:
 # --- timing ------------------------------------------------------------------------------------
 
 def timed(fn: Callable[[], Any], repeat: int, budget_s: float) -> tuple[list[float], Any]:
-    """Run `fn` up to `repeat` times (at least once, stopping when `budget_s` is spent); times in s, first result."""
+    """Run `fn` up to `repeat` times (at least once, stopping when `budget_s` is spent); times in s, first result.
+
+    The garbage collector is off while it times (as timeit does): this process holds every engine's
+    data, and a collection of all of it landed on whichever engine happened to allocate (owlready2's
+    Q4 at 10k: 1.3 ms alone, 2.0 ms medians here with it on).
+    """
     times: list[float] = []
     first = None
-    start = time.perf_counter()
-    while len(times) < repeat and (not times or time.perf_counter() - start < budget_s):
-        t0 = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t0)
-        if first is None:
-            first = out
+    was_on = gc.isenabled()
+    gc.disable()
+    try:
+        start = time.perf_counter()
+        while len(times) < repeat and (not times or time.perf_counter() - start < budget_s):
+            t0 = time.perf_counter()
+            out = fn()
+            times.append(time.perf_counter() - t0)
+            if first is None:
+                first = out
+    finally:
+        if was_on:
+            gc.enable()
     return times, first
 
 
@@ -307,16 +318,54 @@ def export_nt(world: World, home: str) -> bytes:
     return b"".join(out)
 
 
+SHORT_S = 0.005  # a query this fast is run until FILL_S has passed (at most FILL_RUNS times): 5 runs of
+FILL_S = 0.3     # a 1 ms query through HTTP gave medians 1.18-1.51 ms in three runs of this script
+FILL_RUNS = 200
+
+
 def bench_queries(engine: Engine, size: int, repeat: int, budget_s: float) -> tuple[list[Result], dict[str, list[Row]]]:
     results, answers = [], {}
     for q in QUERY_NAMES:
         times, rows = timed(lambda: engine.query(q), repeat, budget_s)
+        if statistics.median(times) < SHORT_S:  # the same rule for every engine
+            more, _ = timed(lambda: engine.query(q), FILL_RUNS, FILL_S)
+            times += more
         answers[q] = rows
         results.append(Result(engine.name, size, q, len(rows), 1e3 * statistics.median(times), None, None, len(times),
                               engine.answered_by(q)))
         print(f"  {engine.name:10s} {q}: {len(rows):7d} rows  {results[-1].median_ms:10.2f} ms  (n={len(times)})",
               flush=True)
     return results, answers
+
+
+def paired(engine: Engine, owl: Engine, size: int, repeat: int, budget_s: float) -> list[Result]:
+    """Each query on `engine` and on owlready2 in alternating rounds (ab, ba, …), GC off: the ratio of two
+    medians taken in the same minutes. This VM's speed drifts by tens of % between runs (BENCHMARKS)."""
+    out = []
+    was_on = gc.isenabled()
+    gc.disable()
+    try:
+        for q in QUERY_NAMES:
+            times: dict[str, list[float]] = {engine.name: [], owl.name: []}
+            start, i = time.perf_counter(), 0
+            while len(times[owl.name]) < repeat or (
+                    time.perf_counter() - start < FILL_S and len(times[owl.name]) < FILL_RUNS):
+                for e in ((engine, owl) if i % 2 == 0 else (owl, engine)):
+                    t0 = time.perf_counter()
+                    e.query(q)
+                    times[e.name].append(time.perf_counter() - t0)
+                i += 1
+                if time.perf_counter() - start > budget_s:
+                    break
+            mine, theirs = (1e3 * statistics.median(times[n]) for n in (engine.name, owl.name))
+            out.append(Result(f"{engine.name}:paired", size, q, None, mine, mine / theirs, None, len(times[owl.name]),
+                              f"owlready2 {theirs:.2f} ms in the same rounds"))
+            print(f"  {engine.name:10s} {q} paired with owlready2: {mine:.2f} vs {theirs:.2f} ms "
+                  f"({mine / theirs:.2f}×, {i} rounds)", flush=True)
+    finally:
+        if was_on:
+            gc.enable()
+    return out
 
 
 def bench_move(engine: Engine, size: int, moves: int, budget_s: float, x0: float) -> Result:
@@ -399,6 +448,7 @@ def run_size(size: int, args: argparse.Namespace, onto: Ontology, tmp: Path) -> 
 
     check_same(answers, size)
     kb_answers = answers["kb"]
+    pairs = paired(sp, owl, size, args.repeat, args.budget)
 
     moves = args.moves
     results.append(bench_move(kb, size, moves, args.budget, x0))
@@ -407,7 +457,6 @@ def run_size(size: int, args: argparse.Namespace, onto: Ontology, tmp: Path) -> 
     if rdf is not None:
         results.append(bench_move(rdf, size, moves, args.budget, x0))
 
-    owl.close()
     world.close()
     if not args.no_http:  # the server opens the store the world has just closed
         web = KbHttp(tmp / f"kb{size}", HOME)
@@ -415,10 +464,12 @@ def run_size(size: int, args: argparse.Namespace, onto: Ontology, tmp: Path) -> 
             res, answers = bench_queries(web, size, args.repeat, args.budget)
             results += res
             check_same({"kb": kb_answers, "kb-http": answers}, size)
+            pairs += paired(web, owl, size, args.repeat, args.budget)
         finally:
             web.close()
+    owl.close()
     add_ratios(results)
-    return results
+    return results + pairs
 
 
 def add_ratios(results: list[Result]) -> None:
@@ -467,6 +518,10 @@ def targets(results: list[Result]) -> list[str]:
             if r and o:
                 ok = "met" if r.median_ms <= o.median_ms else "MISSED"
                 out.append(f"- {eng} {q} at {mid} objects: {r.median_ms:.2f} ms vs owlready2 {o.median_ms:.2f} ms — {ok}")
+            p = by.get((f"{eng}:paired", mid, q))
+            if p and p.vs_owlready2 is not None:
+                out.append(f"  paired: {p.median_ms:.2f} ms, {p.note} ({p.vs_owlready2:.2f}×) — "
+                           f"{'met' if p.vs_owlready2 <= 1 else 'MISSED'}")
     for s in sizes:
         r = by.get(("kb", s, "move"))
         if r:

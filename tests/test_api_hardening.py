@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import asyncio
 import os
 import signal
 import socket
@@ -17,6 +18,7 @@ import uvicorn
 from api.app import create_app
 from api.auth import Principal, load_tokens, loopback_hosts
 from api.limits import Limits, guarded_h11
+from api.query_runner import ProcessRunner, QueryJob
 from api_fixtures import TOKEN, AUTH, api_ontology, free_port, snapshot  # noqa: F401
 from semantic_twin import codec
 from semantic_twin.ontology import Ontology
@@ -342,6 +344,22 @@ def test_a_worker_that_dies_mid_query_answers_503_and_is_replaced(server: Server
             r = c.get("/sparql", params=small)
         assert r.status_code == 200, r.text  # both first workers are dead: a replacement answered
     assert set(runner.worker_pids) - before
+
+
+def test_a_worker_past_its_memory_limit_is_replaced_after_answering(world: World) -> None:
+    runner = ProcessRunner(world, Path(world.store.path), workers=1, max_worker_rss=1 << 20)  # 1 MiB: every worker
+    try:
+        pids = []
+        for _ in range(3):
+            answer = asyncio.run(runner.run(QueryJob("ASK { ?s ?p ?o }", None, None, None)))
+            assert answer.body and answer.source == "store"  # the query that crossed the limit is answered
+            deadline = time.monotonic() + 30
+            while (not runner.worker_pids or runner.worker_pids[0] in pids) and time.monotonic() < deadline:
+                time.sleep(0.02)
+            pids += runner.worker_pids
+        assert len(set(pids)) == 3 and runner.killed == 0  # replaced each time, none counted as killed
+    finally:
+        runner.close()
 
 
 @pytest.mark.parametrize("isolation", ["process", "thread"])
