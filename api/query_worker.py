@@ -8,8 +8,8 @@ once it has one (see worker_copies).
 
 from __future__ import annotations
 
+import os
 import pickle
-import resource
 import socket
 import struct
 import sys
@@ -75,8 +75,13 @@ class _Sink:
 
 
 def rss_bytes() -> int:
-    """The most resident memory this process has had (one getrusage call: 1 µs against 13 µs for /proc)."""
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024  # Linux reports KiB
+    """This process's resident memory now.
+
+    Not getrusage's peak: Linux keeps that across execve, so a worker started by a large process (a
+    test run at 3 GB) reported its parent's peak and was replaced after every query.
+    """
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
 
 
 def answer(store: ox.Store, job: dict[str, Any], copies: WorkerCopies) -> tuple[str, Any, Any, dict[str, Any]]:

@@ -55,6 +55,8 @@ class WorkerCopies:
                 if spec["deltas"] is None:
                     raise LookupError("the writes since this copy are no longer kept")
                 for old, new, deletes, inserts in spec["deltas"]:
+                    if old != copy.revision:
+                        raise LookupError("the writes sent do not follow this copy's revision")
                     copy.apply(old, new, deletes, inserts)
             except (LookupError, OSError, RuntimeError, SyntaxError, ValueError):
                 self._drop(home)

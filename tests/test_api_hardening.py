@@ -362,6 +362,23 @@ def test_a_worker_past_its_memory_limit_is_replaced_after_answering(world: World
         runner.close()
 
 
+def test_a_worker_started_by_a_large_server_is_not_taken_for_a_large_worker(world: World) -> None:
+    """A worker measures its own memory, not its parent's: Linux keeps a process's peak RSS across execve,
+    so a worker judged by getrusage's peak was replaced after every query whenever the server was large."""
+    ballast = bytearray(600 << 20)  # the server (this process) over the 512 MiB limit, every page touched
+    ballast[::4096] = b"\x01" * len(range(0, len(ballast), 4096))
+    runner = ProcessRunner(world, Path(world.store.path), workers=1)
+    try:
+        pids = set()
+        for _ in range(3):
+            asyncio.run(runner.run(QueryJob("ASK { ?s ?p ?o }", None, None, None)))
+            pids |= set(runner.worker_pids)
+        assert len(pids) == 1  # the same worker answered all three
+    finally:
+        runner.close()
+        del ballast
+
+
 @pytest.mark.parametrize("isolation", ["process", "thread"])
 def test_an_allowed_service_that_hangs_ends_at_its_read_timeout(
         world: World, hanging_endpoint: tuple[str, list[socket.socket]], isolation: str) -> None:

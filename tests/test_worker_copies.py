@@ -148,23 +148,27 @@ def _graphs(home_triples: int) -> ox.Store:
     return store
 
 
-def _usable_after_build(copies: WorkerCopies, source: ox.Store, spec: dict) -> object:
-    copies.usable(source, spec)
-    deadline = time.monotonic() + 30
-    while copies._building is not None and time.monotonic() < deadline:  # noqa: SLF001 - waiting for its thread
+def _usable_after_build(copies: WorkerCopies, source: ox.Store, spec: dict, wait_s: float = 30) -> object:
+    """What `usable` gives once its build (started by the first miss, on a thread) has had up to wait_s."""
+    deadline = time.monotonic() + wait_s
+    while (copy := copies.usable(source, spec)) is None and time.monotonic() < deadline:
         time.sleep(0.01)
-    return copies.usable(source, spec)
+    return copy
 
 
 def test_a_worker_copies_a_home_only_within_its_budget_and_replays_writes() -> None:
     source = _graphs(50)
     spec = {"home": "h", "revision": "r1", "since": None, "deltas": None}
-    assert _usable_after_build(WorkerCopies(budget_triples=10), source, spec) is None  # too large: never copied
+    assert _usable_after_build(WorkerCopies(budget_triples=10), source, spec, wait_s=1) is None  # too large
     copies = WorkerCopies(budget_triples=100)
     copy = _usable_after_build(copies, source, spec)
     assert copy is not None and copies.revision("h") == "r1"
     fact = f"<{codec.home_iri('h')}/o0> <{codec.TWIN}n> \"moved\" ."
     delta = tuple(Delta("r1", "r2", (f"<{codec.home_iri('h')}/o0> <{codec.TWIN}n> \"0\" .",), (fact,)))
+    gap = tuple(Delta("r7", "r8", (), ()))
+    assert copies.usable(source, {"home": "h", "revision": "r8", "since": "r1", "deltas": [gap]}) is None
+    assert copies.revision("h") is None  # writes that do not follow the copy: dropped, never half-applied
+    copy = _usable_after_build(copies, source, spec)
     same = copies.usable(source, {"home": "h", "revision": "r2", "since": "r1", "deltas": [delta]})
     assert same is copy and copies.revision("h") == "r2"
     assert [s[0].value for s in copy.store.query(f"SELECT ?v WHERE {{ <{codec.home_iri('h')}/o0> ?p ?v }}")] == \
