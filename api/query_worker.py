@@ -84,51 +84,42 @@ def rss_bytes() -> int:
         return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
 
 
-def answer(store: ox.Store, job: dict[str, Any], copies: WorkerCopies) -> tuple[str, Any, Any, dict[str, Any]]:
-    """("ok", body, media, meta) or ("error", kind, message, meta) for one job; never raises for a bad query.
-
-    `meta`: source ("copy" or "store"), eval_ms (evaluation and serialisation), and copy_revision (the
-    revision of this worker's copy of the job's home, None without one).
-    """
+def answer(store: ox.Store, job: dict[str, Any], copies: WorkerCopies) -> tuple[str, Any, Any, str]:
+    """("ok", body, media, source) or ("error", kind, message, source) for one job; never raises for a bad
+    query. `source` is what answered: "copy" (this worker's copy of the job's home) or "store"."""
     graphs = job["default_graph"]
     spec = job.get("copy")
     sink = _Sink(job["max_result_bytes"])
-    meta: dict[str, Any] = {"source": "store", "eval_ms": 0.0, "copy_revision": None}
-    t0 = time.perf_counter()
+    source = "store"
     try:
-        try:
-            copy = copies.usable(store, spec) if spec is not None else None
-            if copy is not None:
-                meta["source"] = "copy"
-                result = copy.store.query(job["sparql"])
-            else:
-                result = store.query(job["sparql"],
-                                     default_graph=None if graphs is None else [ox.NamedNode(g) for g in graphs],
-                                     named_graphs=None if job["named_graphs"] is None
-                                     else [ox.NamedNode(g) for g in job["named_graphs"]],
-                                     use_default_graph_as_union=default_graph_is_union(
-                                         job["sparql"], True, graphs, job["named_graphs"]))
-            offers = RESULT_TYPES if isinstance(result, (ox.QuerySolutions, ox.QueryBoolean)) else GRAPH_TYPES
-            media, fmt = negotiate(job["accept"], offers)
-            result.serialize(sink, format=fmt)
-            return "ok", b"".join(sink.parts), media, meta
-        finally:
-            meta["eval_ms"] = 1e3 * (time.perf_counter() - t0)
-            if spec is not None:
-                meta["copy_revision"] = copies.revision(spec["home"])
+        copy = copies.usable(store, spec) if spec is not None else None
+        if copy is not None:
+            source = "copy"
+            result = copy.store.query(job["sparql"])
+        else:
+            result = store.query(job["sparql"],
+                                 default_graph=None if graphs is None else [ox.NamedNode(g) for g in graphs],
+                                 named_graphs=None if job["named_graphs"] is None
+                                 else [ox.NamedNode(g) for g in job["named_graphs"]],
+                                 use_default_graph_as_union=default_graph_is_union(
+                                     job["sparql"], True, graphs, job["named_graphs"]))
+        offers = RESULT_TYPES if isinstance(result, (ox.QuerySolutions, ox.QueryBoolean)) else GRAPH_TYPES
+        media, fmt = negotiate(job["accept"], offers)
+        result.serialize(sink, format=fmt)
+        return "ok", b"".join(sink.parts), media, source
     except NotAcceptable as exc:
-        return "error", "not_acceptable", str(exc), meta
+        return "error", "not_acceptable", str(exc), source
     except SyntaxError as exc:
-        return "error", "syntax", f"malformed SPARQL query: {exc}", meta
+        return "error", "syntax", f"malformed SPARQL query: {exc}", source
     except _TooLarge:
-        return "error", "too_large", f"the result is larger than {job['max_result_bytes']} bytes", meta
+        return "error", "too_large", f"the result is larger than {job['max_result_bytes']} bytes", source
     except (OSError, RuntimeError) as exc:
         if sink.size > sink.limit:
-            return "error", "too_large", f"the result is larger than {job['max_result_bytes']} bytes", meta
+            return "error", "too_large", f"the result is larger than {job['max_result_bytes']} bytes", source
         if is_relay_timeout(exc):
-            return "error", "service_timeout", SERVICE_TIMEOUT, meta
+            return "error", "service_timeout", SERVICE_TIMEOUT, source
         # Not echoed: the message of a failed SERVICE call can carry what the endpoint sent.
-        return "error", "evaluation", f"query evaluation failed ({type(exc).__name__})", meta
+        return "error", "evaluation", f"query evaluation failed ({type(exc).__name__})", source
 
 
 def main(sock: socket.socket, path: str) -> None:
@@ -148,7 +139,13 @@ def main(sock: socket.socket, path: str) -> None:
                                     {"source": "store", "eval_ms": 0.0, "copy_revision": None})))
                 continue
             generation = job["generation"]
-        status, a, b, meta = answer(store, job, copies)
+        t0 = time.perf_counter()
+        status, a, b, source = answer(store, job, copies)
+        spec = job.get("copy")
+        # The reply's meta: what answered, how long it took (evaluation and serialisation), and the
+        # revision of this worker's copy of the job's home (None without one).
+        meta = {"source": source, "eval_ms": 1e3 * (time.perf_counter() - t0),
+                "copy_revision": copies.revision(spec["home"]) if spec is not None else None}
         sock.sendall(frame((status, a, b, rss_bytes(), meta)))
 
 
