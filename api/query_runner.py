@@ -377,6 +377,7 @@ class ProcessRunner:
             return None
         since = worker.copies.get(job.home)
         deltas = None if since is None else self.world.changes.between(job.home, since, job.revision)
+        # Plain tuples: unpickling a Delta would make the worker import semantic_twin.world (and pinocchio).
         return {"home": job.home, "revision": job.revision, "since": since,
                 "deltas": None if deltas is None else [tuple(d) for d in deltas]}
 

@@ -98,8 +98,8 @@ def timed(fn: Callable[[], Any], repeat: int, budget_s: float) -> tuple[list[flo
     """Run `fn` up to `repeat` times (at least once, stopping when `budget_s` is spent); times in s, first result.
 
     The garbage collector is off while it times (as timeit does): this process holds every engine's
-    data, and a collection of all of it landed on whichever engine happened to allocate (owlready2's
-    Q4 at 10k: 1.3 ms alone, 2.0 ms medians here with it on).
+    data, so a collection of all of it can land on whichever engine happens to allocate (owlready2's
+    Q4 at 10k: 1.3 ms in a process of its own, 1.96-2.14 ms medians here with it on, 1.21-1.44 off).
     """
     times: list[float] = []
     first = None

@@ -1,9 +1,10 @@
 """An in-memory copy of one home graph plus the ontology (asserted and inferred) in one default graph.
 
 On the embedded store a home-scoped query's default graph is the union of three graphs (the home,
-the ontology, its inferred subclass edges), which pyoxigraph evaluates 3-4x slower than one graph,
-and the on-disk store is 2-3x slower than memory on broad scans (bench/sparql_dataset.py). A copy
-is built once, O(home), and then kept at the home's revision by replaying each write, O(change).
+the ontology, its inferred subclass edges), which pyoxigraph evaluates 1.5-3.7x slower than the home
+graph alone, and the on-disk store 2.7-4.2x slower than memory (Q1-Q4 at 10k objects,
+bench/sparql_dataset.py, docs/BENCHMARKS.md). A copy is built once, O(home), and then kept at the
+home's revision by replaying each write, O(change).
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ import pyoxigraph as ox
 from . import codec
 from .codec import home_iri
 from .sparql_text import has_dataset_clause, tokens
+from .store import Revision
 
 
 def answers_from_copy(sparql: str) -> bool:
@@ -46,10 +48,9 @@ class HomeCopy:
 
     def apply(self, old_revision: str, new_revision: str, deletes: Sequence[str], inserts: Sequence[str]) -> None:
         """Apply a committed write (N-Triples facts) and move the revision."""
-        g = home_iri(self.home)
-        old = " ".join(f'<{g}> <{codec.REVISION}> "{r}" .' for r in old_revision.split("|"))
-        self.store.update(f"DELETE DATA {{ {old} {' '.join(deletes)} }} ;\n"
-                          f"INSERT DATA {{ <{g}> <{codec.REVISION}> \"{new_revision}\" . {' '.join(inserts)} }}")
+        rev = Revision(home_iri(self.home), codec.REVISION, tuple(old_revision.split("|")), new_revision)
+        self.store.update(f"DELETE DATA {{ {rev.facts(rev.old)} {' '.join(deletes)} }} ;\n"
+                          f"INSERT DATA {{ {rev.facts([rev.new])} {' '.join(inserts)} }}")
         self.revision = new_revision
 
 

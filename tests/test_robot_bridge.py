@@ -4,6 +4,7 @@ says in its log when the twin or the master goes away and comes back."""
 from __future__ import annotations
 
 import json
+import subprocess
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -28,6 +29,18 @@ def wait_for(what: Callable[[], bool], timeout_s: float = 30.0) -> bool:
     return True
 
 
+def bridge_to(rosmaster: Master, url: str, log: Path) -> subprocess.Popen:
+    """The bridge node for the paper lab's robot on the twin at `url`, logging to `log`."""
+    return rosmaster.node("bridge_node", ["--twin", url, "--token", TOKEN, "--home", "paper_lab"], log)
+
+
+def send_arm_to(url: str, position: float) -> str:
+    """Queue an arm_1 trajectory to `position` on the twin; the command's id."""
+    r = httpx.post(url + BASE, headers=AUTH, json={"kind": "arm_trajectory", "trajectory": {
+        "joint_names": ["arm_1_joint"], "points": [{"positions": [position], "time_from_start": 0.5}]}})
+    return r.json()["id"]
+
+
 def twin_on(world: World, port: int) -> UvicornThread:
     server = UvicornThread(create_app(world, token=TOKEN))
     server.server.config.port, server.port, server.url = port, port, f"http://127.0.0.1:{port}"
@@ -41,12 +54,10 @@ def test_bridge_publishes_twin_commands_and_reconnects(rosmaster: Master, tmp_pa
     port = server.port
     log = tmp_path / "bridge.log"
     sim = rosmaster.node("sim_node", ["--urdf", str(tiago_urdf()), "--speed", "4"], tmp_path / "sim.log")
-    bridge = rosmaster.node("bridge_node", ["--twin", server.url, "--token", TOKEN, "--home", "paper_lab"], log)
+    bridge = bridge_to(rosmaster, server.url, log)
     try:
         assert wait_for(lambda: "bridging robot tiago" in log.read_text()), log.read_text()
-        r = httpx.post(server.url + BASE, headers=AUTH, json={"kind": "arm_trajectory", "trajectory": {
-            "joint_names": ["arm_1_joint"], "points": [{"positions": [1.25], "time_from_start": 0.5}]}})
-        cid = r.json()["id"]
+        cid = send_arm_to(server.url, 1.25)
         assert wait_for(lambda: httpx.get(f"{server.url}{BASE}/{cid}").json()["status"] != "queued")
         probe = rosmaster.script(TESTS / "rosnodes" / "joint_probe.py", ["arm_1_joint", "1.25", "10"])
         assert probe.returncode == 0, probe.stderr[-2000:]
@@ -76,12 +87,10 @@ def test_a_command_nothing_subscribes_to_is_failed_not_lost(rosmaster: Master, t
     world.load_bundled_scene("paper_lab")
     server = UvicornThread(create_app(world, token=TOKEN)).__enter__()
     log = tmp_path / "bridge.log"
-    bridge = rosmaster.node("bridge_node", ["--twin", server.url, "--token", TOKEN, "--home", "paper_lab"], log)
+    bridge = bridge_to(rosmaster, server.url, log)
     try:
         assert wait_for(lambda: "bridging robot tiago" in log.read_text()), log.read_text()
-        r = httpx.post(server.url + BASE, headers=AUTH, json={"kind": "arm_trajectory", "trajectory": {
-            "joint_names": ["arm_1_joint"], "points": [{"positions": [1.25], "time_from_start": 0.5}]}})
-        cid = r.json()["id"]
+        cid = send_arm_to(server.url, 1.25)
         assert wait_for(lambda: httpx.get(f"{server.url}{BASE}/{cid}").json()["status"] == "failed"), log.read_text()
         detail = json.dumps(httpx.get(f"{server.url}{BASE}/{cid}").json())
         assert "nothing subscribes" in detail and "arm_controller" in detail, detail

@@ -167,8 +167,8 @@ def test_a_worker_copies_a_home_only_within_its_budget_and_replays_writes() -> N
     delta = tuple(Delta("r1", "r2", (f"<{codec.home_iri('h')}/o0> <{codec.TWIN}n> \"0\" .",), (fact,)))
     gap = tuple(Delta("r7", "r8", (), ()))
     assert copies.usable(source, {"home": "h", "revision": "r8", "since": "r1", "deltas": [gap]}) is None
-    assert copies.revision("h") is None  # writes that do not follow the copy: dropped, never half-applied
-    copy = _usable_after_build(copies, source, spec)
+    dropped, copy = copy, _usable_after_build(copies, source, spec)
+    assert copy is not None and copy is not dropped  # writes that do not follow a copy: rebuilt, never applied
     same = copies.usable(source, {"home": "h", "revision": "r2", "since": "r1", "deltas": [delta]})
     assert same is copy and copies.revision("h") == "r2"
     assert [s[0].value for s in copy.store.query(f"SELECT ?v WHERE {{ <{codec.home_iri('h')}/o0> ?p ?v }}")] == \

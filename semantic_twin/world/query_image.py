@@ -13,7 +13,12 @@ from .ontology_graphs import inferred_ntriples
 
 
 def copy_of_state(st: HomeState, onto: Ontology) -> HomeCopy:
-    """The copy of a home image: the same triples as the home's, ontology's and inferred graphs in the store."""
+    """The copy of a home image: the same triples as the home's, ontology's and inferred graphs in the store.
+
+    Made from the image rather than with `HomeCopy.from_store`, because this copy is built on a query's
+    path: at 10k objects 0.9-1.0 s here against 2.4-2.7 s copying the same store's graphs (/tmp script).
+    tests/test_query_image.py holds it to the store's answers across writes.
+    """
     g = home_iri(st.id)
     store = ox.Store()
     lines = home_ntriples(st) + inferred_ntriples(onto)
