@@ -105,9 +105,10 @@ def event_quads(home: str, stored: list[Event], counter_before: tuple[int, float
     return (f"GRAPH <{g}> {{ {' '.join(deletes)} }}" if deletes else "", f"GRAPH <{g}> {{ {' '.join(inserts)} }}")
 
 
-# Below this many bytes of JSON an event is stored uncompressed: a one-object move's ~650-byte event then takes
-# ~850 bytes of base64 instead of ~510, and its pack ~6 instead of ~35 µs (inside a ~0.55 ms move, 10k home);
-# larger events (a robot sample with 48 joints, a home's `create` event) still shrink twofold or more.
+# Below this many bytes of JSON an event is stored uncompressed: a one-object move's event (794 bytes of JSON
+# on a 10k home) then takes 1,060 bytes of base64 instead of 556, and packs in 3 instead of 18 µs (/tmp
+# script), inside a ~0.3 ms move (bench/kb.py); larger events (a robot sample with 48 joints, a home's
+# `create` event) are still compressed.
 PACK_MIN_BYTES = 1024
 
 

@@ -194,7 +194,8 @@ class EmbeddedStore:
                beside: tuple[str, str] = ("", "")) -> bool:
         # Every write to the RocksDB directory goes through this object under `write_lock`, so the revision
         # is still `revision.old`: the guard of `conditional_update` would always match. Without it the
-        # update has no WHERE to evaluate (store.update 0.23 against 0.32 ms CPU per move, 10k home).
+        # update has no WHERE to evaluate (a one-triple update on a 10k home: 0.10-0.12 against
+        # 0.14-0.17 ms of CPU, /tmp script).
         self.update(unconditional_update(graph, revision, deletes, inserts, beside))
         return True
 
